@@ -1,0 +1,178 @@
+r"""Trains one representation model on camera images (or sets up an untrained one).
+
+  python experiments/train_representation.py --model=transporter --workdir=/tmp/tp \
+      --dataset_dir=/data/reps --steps=20000 --image_size=128 --camera=front_left
+
+Without --dataset_dir the synthetic moving-squares source is used (CPU smoke runs).
+Writes under --workdir: orbax checkpoints (resumed when present), TensorBoard
+scalars (tb/), Figure-2-style PNGs (figures/), and for disentangled models the
+Small / Medium dimension subsets chosen after training (selection.json, also in
+the checkpoint's meta). Disentangled models (beta_vae_disentangled, monet,
+transporter) always train the full model: --size only names the run.
+"""
+
+import json
+import os
+import time
+
+import repmatters  # noqa: F401  (XLA flags before jax)
+
+from absl import app
+from absl import flags
+from absl import logging
+import jax
+import numpy as np
+import tensorboardX
+import tqdm
+
+from repmatters import representations
+from repmatters.representations import figures
+from repmatters.representations import metrics
+from repmatters.representations import sources
+from repmatters.representations import train
+
+_MODEL = flags.DEFINE_string("model", "beta_vae_entangled", "Representation name.")
+_SIZE = flags.DEFINE_enum("size", "full", ["small", "medium", "full"], "Embedding size.")
+_DATASET_DIR = flags.DEFINE_string("dataset_dir", "", "Dataset (empty: synthetic squares).")
+_WORKDIR = flags.DEFINE_string("workdir", None, "Output directory.", required=True)
+_STEPS = flags.DEFINE_integer("steps", 10_000, "Total optimiser steps.")
+_BATCH_SIZE = flags.DEFINE_integer("batch_size", 0, "Batch size (0: the model's default).")
+_SEED = flags.DEFINE_integer("seed", 0, "Seed.")
+_IMAGE_SIZE = flags.DEFINE_integer("image_size", 128, "Image side in pixels.")
+_CAMERA = flags.DEFINE_string("camera", "front_left", "Camera of the dataset.")
+_LEARNING_RATE = flags.DEFINE_float("learning_rate", None, "Override the learning rate.")
+_BETA = flags.DEFINE_float("beta", None, "Override beta (VAEs, MONet).")
+_CONFIG = flags.DEFINE_string("config", "", "JSON dict of further make() overrides.")
+_LOG_EVERY = flags.DEFINE_integer("log_every", 50, "Steps between scalar logs.")
+_FIGURE_EVERY = flags.DEFINE_integer("figure_every", 1000, "Steps between figures.")
+_CHECKPOINT_EVERY = flags.DEFINE_integer("checkpoint_every", 1000, "Steps between checkpoints.")
+_SELECTION_SAMPLES = flags.DEFINE_integer("selection_samples", 2048,
+                                          "Frames used to choose Small / Medium dims.")
+
+DEFAULT_BATCH = {"beta_vae_entangled": 16, "beta_vae_disentangled": 16, "monet": 64,
+                 "transporter": 64, "colour_segmentation": 16, "random_projection": 16}
+
+
+def overrides() -> dict:
+  out = json.loads(_CONFIG.value) if _CONFIG.value else {}
+  if _LEARNING_RATE.value is not None:
+    out["learning_rate"] = _LEARNING_RATE.value
+  if _BETA.value is not None:
+    out["beta"] = _BETA.value
+  return out
+
+
+def gather(source, num: int):
+  """Concatenate source batches up to `num` frames -> dict of arrays."""
+  parts, n = [], 0
+  while n < num:
+    b = next(source)
+    parts.append(b)
+    n += len(b["factors"])
+  return {k: np.concatenate([p[k] for p in parts])[:num] for k in parts[0]}
+
+
+def choose_selection(rep, params, source):
+  """{'small': dims, 'medium': dims} by DCI importance for the green / yellow factors."""
+  frames = gather(source, _SELECTION_SAMPLES.value)
+  codes = np.concatenate([np.asarray(rep.encode_full(params, frames["images"][i:i + 256]))
+                          for i in range(0, len(frames["images"]), 256)])
+  imp, _, r2 = metrics.importance_matrix(codes, frames["factors"])
+  names = list(source.factor_names)
+  out = {size: list(metrics.select_dimensions(imp, names, k))
+         for size, k in representations.interface.SIZE_DIMS.items() if k <= rep.full_dim}
+  info = {"selection": out, "factor_names": names, "informativeness": r2.tolist(),
+          "selected_names": {s: [rep.dim_names[i] for i in d] for s, d in out.items()},
+          "importance": imp.tolist()}
+  return out, info
+
+
+def write_figure(rep, params, batch, step, writer):
+  out = jax.device_get(rep.outputs(params, train.device_batch(batch), jax.random.PRNGKey(0)))
+  image = figures.figure(rep, out)
+  path = figures.save_png(image, os.path.join(_WORKDIR.value, "figures", f"step_{step:08d}.png"))
+  writer.add_image("figure", image, step, dataformats="HWC")
+  return path
+
+
+def main(argv):
+  del argv
+  logging.set_verbosity(logging.WARNING)  # orbax logs every save at INFO
+  name = representations.canonical_name(_MODEL.value)
+  size = _SIZE.value
+  shared = name in ("beta_vae_disentangled", "monet", "transporter")
+  model_size = "full" if shared else size
+  over = overrides()
+  rep = representations.make(name, model_size, image_size=_IMAGE_SIZE.value, **over)
+  batch_size = _BATCH_SIZE.value or DEFAULT_BATCH[name]
+  workdir = os.path.abspath(_WORKDIR.value)
+  os.makedirs(workdir, exist_ok=True)
+
+  source = sources.make_source(_DATASET_DIR.value, image_size=_IMAGE_SIZE.value,
+                               batch_size=batch_size, pairs=rep.paired, seed=_SEED.value,
+                               camera=_CAMERA.value, split="train")
+  eval_source = sources.make_source(_DATASET_DIR.value, image_size=_IMAGE_SIZE.value,
+                                    batch_size=min(batch_size, 16), pairs=rep.paired,
+                                    seed=_SEED.value, camera=_CAMERA.value, split="eval")
+  figure_batch = next(eval_source)
+  meta = {"name": name, "size": model_size, "image_size": _IMAGE_SIZE.value, "overrides": over,
+          "config": dict(rep.config), "batch_size": batch_size, "seed": _SEED.value,
+          "data": {"dataset_dir": _DATASET_DIR.value, "camera": _CAMERA.value},
+          "factor_names": list(source.factor_names), "selection": {}}
+
+  ckpt = train.Checkpointer(train.checkpoint_dir(workdir))
+  state = train.create_train_state(rep, jax.random.PRNGKey(_SEED.value), figure_batch)
+  if ckpt.latest_step() is not None:
+    old = ckpt.restore_meta()
+    for key in ("name", "size", "image_size"):
+      if old[key] != meta[key]:
+        raise ValueError(f"{workdir} holds a checkpoint with {key}={old[key]!r}, not {meta[key]!r}")
+    state = ckpt.restore(state)
+    meta["selection"] = old.get("selection", {})
+    print(f"resumed from step {int(state.step)}")
+  writer = tensorboardX.SummaryWriter(os.path.join(workdir, "tb"))
+
+  start = int(jax.device_get(state.step))
+  if rep.trainable and start < _STEPS.value:
+    step_fn = train.make_train_step(rep)
+    frames_per_batch = batch_size * (2 if rep.paired else 1)
+    bar = tqdm.tqdm(total=_STEPS.value, initial=start, desc=f"{name}/{size}", unit="step")
+    t_last, n_last = time.time(), start
+    for step in range(start, _STEPS.value):
+      batch = train.device_batch(next(source))
+      state, m = step_fn(state, batch)
+      done = step + 1
+      if done % _LOG_EVERY.value == 0 or done == _STEPS.value:
+        m = jax.device_get(m)
+        now = time.time()
+        rate = (done - n_last) * frames_per_batch / max(now - t_last, 1e-9)
+        t_last, n_last = now, done
+        for k, v in m.items():
+          writer.add_scalar(f"train/{k}", float(v), done)
+        writer.add_scalar("train/images_per_second", rate, done)
+        bar.set_postfix(loss=f"{float(m['loss']):.4g}", img_s=f"{rate:.0f}")
+      if done % _FIGURE_EVERY.value == 0:
+        write_figure(rep, state.params, figure_batch, done, writer)
+      if done % _CHECKPOINT_EVERY.value == 0 and done < _STEPS.value:
+        ckpt.save(state, meta)
+      bar.update(1)
+    bar.close()
+
+  step = int(jax.device_get(state.step))
+  if shared:
+    selection_source = sources.make_source(
+        _DATASET_DIR.value, image_size=_IMAGE_SIZE.value, batch_size=256, pairs=False,
+        seed=_SEED.value, camera=_CAMERA.value, split="eval")
+    meta["selection"], info = choose_selection(rep, state.params, selection_source)
+    with open(os.path.join(workdir, "selection.json"), "w") as f:
+      json.dump(info, f, indent=1)
+    print(f"selection: {info['selected_names']}")
+  ckpt.save(state, meta)
+  path = write_figure(rep, state.params, figure_batch, step, writer)
+  writer.close()
+  ckpt.close()
+  print(f"{name}/{size}: step {step}, checkpoint in {train.checkpoint_dir(workdir)}, figure {path}")
+
+
+if __name__ == "__main__":
+  app.run(main)

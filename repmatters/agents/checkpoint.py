@@ -1,0 +1,118 @@
+"""Orbax checkpoints of the whole training state, plus a small policy-only item.
+
+A checkpoint step holds three items:
+- 'state': the TrainState (learner params, optimiser states, duals, target params, obs
+  normaliser, replay contents and metadata, env state, scheduler state, episode trackers, rng,
+  counters), or the same without the replay contents when `save_replay=False` (the replay then
+  restarts empty on resume and the learner waits for `min_replay_steps` again);
+- 'policy': {'policy_params', 'normalizer'}, enough for evaluation;
+- 'meta': JSON (config, task names, env steps, wall-clock...).
+Typed PRNG key arrays are stored as their key data and rebuilt on restore.
+"""
+
+import os
+from typing import Any, Dict, Optional, Tuple
+
+import jax
+import jax.numpy as jnp
+import orbax.checkpoint as ocp
+
+from repmatters.agents import replay as replay_lib
+
+
+def _is_key(x) -> bool:
+  return hasattr(x, "dtype") and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def _to_saveable(tree: Any) -> Any:
+  return jax.tree.map(lambda x: jax.random.key_data(x) if _is_key(x) else x, tree)
+
+
+def _abstract_saveable(tree: Any) -> Any:
+  """Abstract (ShapeDtypeStruct) tree as it is stored, on the default device."""
+  sharding = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+
+  def abstract(x):
+    if _is_key(x):
+      x = jax.eval_shape(jax.random.key_data, x)
+    return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding)
+
+  return jax.tree.map(abstract, tree)
+
+
+def _from_saveable(stored: Any, like: Any) -> Any:
+  def restore(x, ref):
+    if _is_key(ref):
+      return jax.random.wrap_key_data(x, impl=jax.random.key_impl(ref))
+    return x
+
+  return jax.tree.map(restore, stored, like)
+
+
+def policy_tree(state) -> Dict[str, Any]:
+  return {"policy_params": state.learner.policy_params, "normalizer": state.learner.normalizer}
+
+
+def _strip_replay(state):
+  return state.replace(replay=None)
+
+
+class Checkpointer:
+  """Saves / restores TrainStates under `directory` (keeps the newest `max_to_keep`)."""
+
+  def __init__(self, directory: str, max_to_keep: int = 2, save_replay: bool = True):
+    self.directory = os.path.abspath(directory)
+    self.save_replay = save_replay
+    options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
+    self.manager = ocp.CheckpointManager(self.directory, options=options)
+
+  def latest_step(self) -> Optional[int]:
+    return self.manager.latest_step()
+
+  def save(self, step: int, state, meta: Dict[str, Any]) -> None:
+    stored = state if self.save_replay else _strip_replay(state)
+    self.manager.save(
+        step,
+        args=ocp.args.Composite(
+            state=ocp.args.StandardSave(_to_saveable(stored)),
+            policy=ocp.args.StandardSave(_to_saveable(policy_tree(state))),
+            meta=ocp.args.JsonSave(meta)))
+    self.manager.wait_until_finished()
+
+  def restore(self, like_state, step: Optional[int] = None) -> Tuple[Any, Dict[str, Any]]:
+    """like_state: a TrainState or its abstract (eval_shape) version with the same structure."""
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    target = like_state if self.save_replay else _strip_replay(like_state)
+    restored = self.manager.restore(
+        step,
+        args=ocp.args.Composite(
+            state=ocp.args.StandardRestore(_abstract_saveable(target)),
+            meta=ocp.args.JsonRestore()))
+    state = _from_saveable(restored["state"], target)
+    if not self.save_replay:
+      empty = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), like_state.replay)
+      state = state.replace(replay=replay_lib.ReplayState(
+          data=empty.data, insert_index=jnp.int32(0), size=jnp.int32(0)))
+    return state, restored["meta"]
+
+  def restore_policy(self, like_policy: Dict[str, Any],
+                     step: Optional[int] = None) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    restored = self.manager.restore(
+        step,
+        args=ocp.args.Composite(
+            policy=ocp.args.StandardRestore(_abstract_saveable(like_policy)),
+            meta=ocp.args.JsonRestore()))
+    return _from_saveable(restored["policy"], like_policy), restored["meta"]
+
+  def read_meta(self, step: Optional[int] = None) -> Dict[str, Any]:
+    step = self.latest_step() if step is None else step
+    restored = self.manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))
+    return restored["meta"]
+
+  def close(self) -> None:
+    self.manager.close()

@@ -1,0 +1,122 @@
+"""Builds (config, env, inputs) from an experiment spec shared by the train and eval binaries.
+
+A spec is a JSON-able dict of the training binary's flags; it is written to
+`<workdir>/experiment.json` so evaluation and resumption rebuild exactly the same agent.
+"""
+
+import dataclasses
+import json
+import os
+from typing import Any, Dict, List, Optional, Tuple
+
+from repmatters.agents.config import Config, parse_override
+from repmatters.agents.inputs import (AgentInputs, RepresentationNotReady, feature_control_tasks,
+                                      handcrafted_tasks, load_representation, make_inputs)
+from repmatters.agents.point_mass import PointMass
+
+SPEC_FILE = "experiment.json"
+
+
+@dataclasses.dataclass
+class Spec:
+  task: str = "lift"
+  inputs: str = "state"  # state | pixels | <representation name>
+  scheduler: str = "sacq_improved"
+  aux_tasks: str = "handcrafted"  # handcrafted | <representation name>
+  num_envs: int = 256
+  seed: int = 0
+  representation_dir: str = ""
+  representation_size: int = 0
+  cameras: List[str] = dataclasses.field(default_factory=list)
+  image_size: int = 64
+  episode_length: int = 0  # 0: the env's default
+  overrides: List[str] = dataclasses.field(default_factory=list)
+
+  def to_dict(self) -> Dict[str, Any]:
+    return dataclasses.asdict(self)
+
+  @classmethod
+  def from_dict(cls, values: Dict[str, Any]) -> "Spec":
+    names = {f.name for f in dataclasses.fields(cls)}
+    return cls(**{k: v for k, v in values.items() if k in names})
+
+
+def write_spec(workdir: str, spec: Spec) -> None:
+  os.makedirs(workdir, exist_ok=True)
+  with open(os.path.join(workdir, SPEC_FILE), "w") as f:
+    json.dump(spec.to_dict(), f, indent=2, sort_keys=True)
+
+
+def read_spec(workdir: str) -> Optional[Spec]:
+  path = os.path.join(workdir, SPEC_FILE)
+  if not os.path.exists(path):
+    return None
+  with open(path) as f:
+    return Spec.from_dict(json.load(f))
+
+
+def needs_cameras(spec: Spec) -> bool:
+  return spec.inputs != "state" or spec.aux_tasks != "handcrafted"
+
+
+def make_env(spec: Spec, with_cameras: Optional[bool] = None):
+  """The single env of the spec ('point_mass' or a repmatters.sim domain)."""
+  with_cameras = needs_cameras(spec) if with_cameras is None else with_cameras
+  if spec.task == "point_mass":
+    kwargs = {"image_size": spec.image_size if with_cameras else 0}
+    if spec.episode_length:
+      kwargs["episode_length"] = spec.episode_length
+    return PointMass(**kwargs)
+  try:
+    from repmatters import sim  # pylint: disable=g-import-not-at-top
+    make = sim.make_env
+  except (ImportError, AttributeError) as e:
+    raise RuntimeError("repmatters.sim.make_env is not available yet (%s)" % e) from e
+  kwargs = {}
+  if with_cameras:
+    if spec.cameras:
+      kwargs["cameras"] = tuple(spec.cameras)
+    else:
+      kwargs["cameras"] = ("front_left", "front_right", "back_left")
+    kwargs["image_size"] = spec.image_size
+  if spec.episode_length:
+    kwargs["episode_length"] = spec.episode_length
+  return make(spec.task, **kwargs)
+
+
+def make_config(spec: Spec) -> Config:
+  pixels = spec.inputs == "pixels"
+  config = Config(
+      inputs=spec.inputs if spec.inputs in ("state", "pixels") else "embedding",
+      scheduler=spec.scheduler,
+      num_envs=spec.num_envs,
+      batch_size=64 if pixels else 512,
+      replay_capacity=1_000_000 if pixels else 3_000_000)
+  for assignment in spec.overrides:
+    config = parse_override(config, assignment)
+  return config
+
+
+def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any, AgentInputs]:
+  """(config, env, inputs) of a spec; representation pieces are loaded when asked for."""
+  config = make_config(spec)
+  env = make_env(spec, with_cameras)
+  embed = None
+  if config.inputs == "embedding":
+    if not spec.representation_dir:
+      raise ValueError("--inputs=%s needs --representation_dir" % spec.inputs)
+    embed, _ = load_representation(spec.inputs, spec.representation_dir,
+                                   spec.representation_size or None)
+  tasks = handcrafted_tasks(env)
+  if spec.aux_tasks != "handcrafted":
+    if not spec.representation_dir:
+      raise ValueError("--aux_tasks=%s needs --representation_dir" % spec.aux_tasks)
+    task_embed, rep = load_representation(spec.aux_tasks, spec.representation_dir,
+                                          spec.representation_size or None)
+    z_min, z_max = getattr(rep, "z_min", None), getattr(rep, "z_max", None)
+    if z_min is None or z_max is None:
+      raise RepresentationNotReady(
+          "representation %r has no z_min / z_max (per-dimension range over the dataset), which "
+          "the feature-control auxiliary tasks need" % spec.aux_tasks)
+    tasks = feature_control_tasks(env, task_embed, z_min, z_max)
+  return config, env, make_inputs(config, env, embed=embed, tasks=tasks)

@@ -1,0 +1,142 @@
+"""What the agent sees and which rewards it learns: pluggable observation and task pipelines.
+
+`AgentInputs.observe` maps one env observation to the agent's observation dict (what the
+networks read and the replay stores); `AgentInputs.task_rewards` maps one stepped env state to
+the rewards of all K tasks the agent learns (hindsight: every task for every step).
+
+- inputs 'state': {'features'}; 'pixels': {'images', 'proprio'}; 'embedding': {'embedding' =
+  embed(obs), 'proprio'}, with `embed` a frozen representation computed at acting time.
+- tasks: the env's handcrafted ones (`state.rewards`, `env.task_names`), or any TaskSet, e.g.
+  the representation feature-control tasks of the paper (`feature_control_tasks`).
+"""
+
+import dataclasses
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+
+import jax
+import jax.numpy as jnp
+
+from repmatters.agents.config import Config
+
+Observation = Dict[str, jax.Array]
+EmbedFn = Callable[[Observation], jax.Array]  # one env observation -> f32[D]
+
+
+class RepresentationNotReady(RuntimeError):
+  """Raised when a representation is asked for but repmatters.representations cannot give it."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSet:
+  names: Tuple[str, ...]
+  main_task: int  # index into names
+  rewards: Callable[[Any], jax.Array]  # one stepped env State -> f32[K]
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentInputs:
+  observe: Callable[[Observation], Observation]
+  tasks: TaskSet
+
+  @property
+  def task_names(self) -> Tuple[str, ...]:
+    return self.tasks.names
+
+  @property
+  def main_task(self) -> int:
+    return self.tasks.main_task
+
+  def task_rewards(self, state) -> jax.Array:
+    return self.tasks.rewards(state)
+
+
+def handcrafted_tasks(env) -> TaskSet:
+  names = tuple(env.task_names)
+  if env.main_task not in names:
+    raise ValueError("main task %r not in %s" % (env.main_task, names))
+  return TaskSet(names=names, main_task=names.index(env.main_task),
+                 rewards=lambda state: state.rewards.astype(jnp.float32))
+
+
+def feature_control_tasks(env, embed: EmbedFn, z_min: Sequence[float], z_max: Sequence[float],
+                          prefix: str = "z") -> TaskSet:
+  """The main task plus, per embedding dimension i, 'max' and 'min' tasks (paper appendix).
+
+  r_i_max = 1 - (max_i - z_i) / range_i and r_i_min = 1 - (z_i - min_i) / range_i with z clipped
+  to [min_i, max_i]; dimensions with zero range are dropped.
+  """
+  z_min = jnp.asarray(z_min, jnp.float32)
+  z_max = jnp.asarray(z_max, jnp.float32)
+  keep = [i for i in range(z_min.shape[0]) if float(z_max[i] - z_min[i]) > 0]
+  keep_idx = jnp.asarray(keep, jnp.int32)
+  lo, hi = z_min[keep_idx], z_max[keep_idx]
+  names = [env.main_task]
+  for i in keep:
+    names += ["%s%d_max" % (prefix, i), "%s%d_min" % (prefix, i)]
+  main_index = tuple(env.task_names).index(env.main_task)
+
+  def rewards(state):
+    z = jnp.clip(embed(state.obs)[keep_idx], lo, hi)
+    span = hi - lo
+    r_max = 1.0 - (hi - z) / span
+    r_min = 1.0 - (z - lo) / span
+    aux = jnp.stack([r_max, r_min], axis=-1).reshape(-1)
+    return jnp.concatenate([state.rewards[main_index][None].astype(jnp.float32), aux])
+
+  return TaskSet(names=tuple(names), main_task=0, rewards=rewards)
+
+
+def make_observe(config: Config, embed: Optional[EmbedFn] = None) -> Callable:
+  """One env observation -> agent observation, for config.inputs."""
+  if config.inputs == "state":
+    return lambda obs: {"features": obs["features"]}
+  if config.inputs == "pixels":
+
+    def observe_pixels(obs):
+      if "images" not in obs:
+        raise ValueError("inputs='pixels' needs an env with cameras (obs['images'])")
+      return {"images": obs["images"], "proprio": obs["proprio"]}
+
+    return observe_pixels
+  if config.inputs == "embedding":
+    if embed is None:
+      raise ValueError("inputs='embedding' needs an embed(obs) -> z function")
+    return lambda obs: {"embedding": embed(obs).astype(jnp.float32), "proprio": obs["proprio"]}
+  raise ValueError("unknown inputs %r (state | pixels | embedding)" % config.inputs)
+
+
+def make_inputs(config: Config, env, embed: Optional[EmbedFn] = None,
+                tasks: Optional[TaskSet] = None) -> AgentInputs:
+  return AgentInputs(observe=make_observe(config, embed),
+                     tasks=tasks if tasks is not None else handcrafted_tasks(env))
+
+
+def load_representation(name: str, directory: str, size: Optional[int] = None,
+                        camera: int = 0) -> Tuple[EmbedFn, Any]:
+  """A frozen representation as embed(obs) -> z, plus the loaded model object.
+
+  Contract expected from `repmatters.representations` (issue 5):
+  `rep, params = representations.load(name, directory, size=size)` with
+  `rep.encode(params, images u8[B, H, W, 3]) -> f32[B, D]`. The embedding is computed on camera
+  `camera` of obs['images'] (u8[C, H, W, 3]).
+  """
+  try:
+    from repmatters import representations  # pylint: disable=g-import-not-at-top
+  except ImportError as e:
+    raise RepresentationNotReady(
+        "repmatters.representations cannot be imported (%s); representation inputs need it" %
+        e) from e
+  loader = getattr(representations, "load", None)
+  if loader is None:
+    raise RepresentationNotReady(
+        "repmatters.representations has no `load(name, directory, size=...) -> (rep, params)` "
+        "yet (with rep.encode(params, u8[B, H, W, 3]) -> f32[B, D]); representation inputs and "
+        "auxiliary tasks wait for it")
+  rep, params = loader(name, directory, size=size)
+
+  def embed(obs):
+    if "images" not in obs:
+      raise ValueError("representation %r needs an env with cameras (obs['images'])" % name)
+    return rep.encode(params, obs["images"][camera][None])[0]
+
+  return embed, rep

@@ -1,0 +1,54 @@
+"""Host-side logging: TensorBoard scalars and a CSV of episode returns / success per task."""
+
+import csv
+import os
+from typing import Dict, Optional, Sequence
+
+
+class TrainLogger:
+  """Writes every chunk summary to TensorBoard, episode results to `episodes.csv`.
+
+  The CSV has one row per chunk in which episodes finished: env_steps, wall_clock_s, episodes,
+  success, success_any and return_<task> for every task. Appends on resume.
+  """
+
+  def __init__(self, workdir: str, task_names: Sequence[str], tensorboard: bool = True):
+    os.makedirs(workdir, exist_ok=True)
+    self.task_names = tuple(task_names)
+    self.csv_path = os.path.join(workdir, "episodes.csv")
+    self.columns = (["env_steps", "wall_clock_s", "episodes", "success", "success_any"] +
+                    ["return_%s" % name for name in self.task_names])
+    new_file = not os.path.exists(self.csv_path) or os.path.getsize(self.csv_path) == 0
+    self._csv_file = open(self.csv_path, "a", newline="")
+    self._csv = csv.writer(self._csv_file)
+    if new_file:
+      self._csv.writerow(self.columns)
+      self._csv_file.flush()
+    self._tb = None
+    if tensorboard:
+      from tensorboardX import SummaryWriter  # pylint: disable=g-import-not-at-top
+      self._tb = SummaryWriter(os.path.join(workdir, "tb"))
+
+  def write(self, summary: Dict[str, float], wall_clock_s: float,
+            extra: Optional[Dict[str, float]] = None) -> None:
+    step = int(summary["env_steps"])
+    values = dict(summary)
+    values["wall_clock_s"] = wall_clock_s
+    if extra:
+      values.update(extra)
+    if self._tb is not None:
+      for key, value in values.items():
+        if key != "env_steps":
+          self._tb.add_scalar(key, value, step)
+      self._tb.flush()
+    if summary.get("episodes", 0) > 0:
+      row = [step, "%.3f" % wall_clock_s, int(summary["episodes"]), summary["success"],
+             summary["success_any"]]
+      row += [summary["return/%s" % name] for name in self.task_names]
+      self._csv.writerow(row)
+      self._csv_file.flush()
+
+  def close(self) -> None:
+    self._csv_file.close()
+    if self._tb is not None:
+      self._tb.close()

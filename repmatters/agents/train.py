@@ -1,0 +1,327 @@
+"""The jitted actor-learner loop (brax / purejaxrl style).
+
+One iteration: N envs act K = unroll_length steps with the policy head of each env's scheduled
+intention (sampled actions, behaviour log-probs stored), the steps go into the device replay, and
+U = updates_per_iteration learner updates run on sequences sampled from it. A chunk is a
+`lax.scan` over `iterations_per_chunk` iterations in one jitted call; the host checkpoints and
+logs between chunks (no callbacks inside the jitted code).
+
+    trainer = make_train(config, env)
+    state = trainer.init(key)
+    state, metrics = trainer.chunk(state)     # metrics leaves [iterations_per_chunk, ...]
+    results = trainer.evaluate(state.learner, key)
+"""
+
+import dataclasses
+import functools
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from repmatters.agents import learner as learner_lib
+from repmatters.agents import normalizer as normalizer_lib
+from repmatters.agents import replay as replay_lib
+from repmatters.agents import schedulers
+from repmatters.agents.config import Config
+from repmatters.agents.inputs import AgentInputs, make_inputs
+from repmatters.agents.networks import gaussian_log_prob
+from repmatters.sim.wrappers import tree_select
+
+
+@struct.dataclass
+class EpisodeTracker:
+  returns: jax.Array  # f32[N, K] returns of the running episodes, every task
+  success_any: jax.Array  # f32[N] main-task success reached at some step
+
+
+@struct.dataclass
+class TrainState:
+  learner: learner_lib.LearnerState
+  replay: replay_lib.ReplayState
+  env_state: Any  # batched sim State [N]
+  agent_obs: Dict[str, jax.Array]  # [N, ...] agent observation of env_state
+  scheduler: schedulers.SchedulerState
+  episodes: EpisodeTracker
+  key: jax.Array
+  env_steps: jax.Array  # int32[]
+  iterations: jax.Array  # int32[]
+
+
+def _sanitize(tree):
+  return jax.tree.map(lambda x: jnp.nan_to_num(x) if jnp.issubdtype(x.dtype, jnp.floating) else x,
+                      tree)
+
+
+def _select_head(x: jax.Array, index: jax.Array) -> jax.Array:
+  """x [N, K, A], index int[N] -> [N, A]."""
+  return jnp.take_along_axis(x, index[:, None, None], axis=1)[:, 0]
+
+
+def _mean_or_zero(values: jax.Array, count: jax.Array) -> jax.Array:
+  return values / jnp.maximum(count, 1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trainer:
+  """The training program for one env; `init`, `chunk` and `evaluate` are jitted."""
+  config: Config
+  env: Any
+  inputs: AgentInputs
+  learner: learner_lib.Learner
+  scheduler: schedulers.Scheduler
+  init: Callable[[jax.Array], TrainState]
+  chunk: Callable[[TrainState], Tuple[TrainState, Dict[str, jax.Array]]]
+  evaluate: Callable[..., Dict[str, jax.Array]]
+
+  @property
+  def task_names(self) -> Tuple[str, ...]:
+    return self.inputs.task_names
+
+  @property
+  def steps_per_iteration(self) -> int:
+    return self.config.num_envs * self.config.unroll_length
+
+  @property
+  def steps_per_chunk(self) -> int:
+    return self.steps_per_iteration * self.config.iterations_per_chunk
+
+  def num_chunks(self, total_env_steps: int) -> int:
+    return max(1, -(-total_env_steps // self.steps_per_chunk))
+
+
+def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Trainer:
+  """Builds the jitted training program of `config` on a single (unbatched) env."""
+  episode_length = int(getattr(env, "episode_length", config.episode_length))
+  config = config.replace(episode_length=episode_length)
+  inputs = inputs if inputs is not None else make_inputs(config, env)
+  num_tasks = len(inputs.task_names)
+  action_size = int(env.action_size)
+  num_envs = config.num_envs
+  learner = learner_lib.make_learner(config, num_tasks, action_size)
+  scheduler = schedulers.make_scheduler(config, num_tasks, inputs.main_task, episode_length)
+  observe = jax.vmap(inputs.observe)
+  task_rewards = jax.vmap(inputs.task_rewards)
+  env_reset = jax.vmap(env.reset)
+  env_step_fn = jax.vmap(env.step)
+  sequence_steps = config.sequence_length + 1
+  min_slots = max(sequence_steps, -(-config.min_replay_steps // num_envs))
+
+  def env_step(env_state, action, key):
+    """Steps all envs; finished ones restart. Returns (stepped, next) states."""
+    stepped = env_step_fn(env_state, action)
+    done = (stepped.done > 0.5) | jnp.isnan(stepped.done)
+
+    def restart(s):
+      fresh = env_reset(jax.random.split(key, num_envs))
+      return tree_select(done, fresh, s)
+
+    return stepped, jax.lax.cond(jnp.any(done), restart, lambda s: s, stepped)
+
+  def init(key: jax.Array) -> TrainState:
+    env_key, learner_key, sched_key, key = jax.random.split(key, 4)
+    env_state = env_reset(jax.random.split(env_key, num_envs))
+    agent_obs = _sanitize(observe(env_state.obs))
+    example_obs = jax.tree.map(lambda x: x[0], agent_obs)
+    learner_state = learner.init(learner_key, example_obs)
+    example_step = {
+        "obs": agent_obs,
+        "action": jnp.zeros((num_envs, action_size), jnp.float32),
+        "log_prob": jnp.zeros((num_envs,), jnp.float32),
+        "rewards": jnp.zeros((num_envs, num_tasks), jnp.float32),
+        "done": jnp.zeros((num_envs,), jnp.float32),
+    }
+    return TrainState(
+        learner=learner_state,
+        replay=replay_lib.init(example_step, config.replay_capacity, num_envs),
+        env_state=env_state,
+        agent_obs=agent_obs,
+        scheduler=scheduler.init(sched_key, num_envs),
+        episodes=EpisodeTracker(returns=jnp.zeros((num_envs, num_tasks), jnp.float32),
+                                success_any=jnp.zeros((num_envs,), jnp.float32)),
+        key=key,
+        env_steps=jnp.int32(0),
+        iterations=jnp.int32(0))
+
+  def act_step(carry, key):
+    params, norm, env_state, agent_obs, sched, tracker = carry
+    action_key, reset_key, sched_key = jax.random.split(key, 3)
+    mean, std = learner.policy_apply(params, norm, agent_obs)  # [N, K, A]
+    mean = _select_head(mean, sched.intention)  # [N, A]
+    std = _select_head(std, sched.intention)
+    action = mean + std * jax.random.normal(action_key, mean.shape)
+    log_prob = gaussian_log_prob(mean, std, action)  # [N]
+    stepped, next_state = env_step(env_state, jnp.clip(action, -1.0, 1.0), reset_key)
+    rewards = jnp.nan_to_num(task_rewards(stepped).astype(jnp.float32))  # [N, K]
+    done = jnp.where(jnp.isnan(stepped.done), 1.0, stepped.done).astype(jnp.float32)
+    success = jnp.nan_to_num(stepped.info["success"].astype(jnp.float32))
+    next_sched = scheduler.update(sched, sched_key, rewards, done)
+
+    # Episode statistics.
+    ended = done > 0.5
+    returns = tracker.returns + rewards
+    success_any = jnp.maximum(tracker.success_any, success)
+    ended_f = ended.astype(jnp.float32)
+    episode_stats = {
+        "episodes": jnp.sum(ended_f),
+        "return_sum": jnp.sum(ended_f[:, None] * returns, axis=0),  # [K]
+        "success_sum": jnp.sum(ended_f * success),
+        "success_any_sum": jnp.sum(ended_f * success_any),
+    }
+    tracker = EpisodeTracker(returns=jnp.where(ended[:, None], 0.0, returns),
+                             success_any=jnp.where(ended, 0.0, success_any))
+    transition = {"obs": agent_obs, "action": action, "log_prob": log_prob, "rewards": rewards,
+                  "done": done}
+    next_obs = _sanitize(observe(next_state.obs))
+    carry = (params, norm, next_state, next_obs, next_sched, tracker)
+    return carry, (transition, episode_stats, jnp.mean(rewards, axis=0))
+
+  def learn(learner_state, replay, key):
+    """U updates if the replay is warm, else none (same output structure)."""
+
+    def one_update(state, k):
+      sample_key, update_key = jax.random.split(k)
+      batch = replay_lib.sample_sequences(replay, sample_key, config.batch_size, sequence_steps)
+      return learner.update(state, batch, update_key)
+
+    def run(state):
+      state, stats = jax.lax.scan(one_update, state,
+                                  jax.random.split(key, config.updates_per_iteration))
+      return state, jax.tree.map(lambda x: jnp.mean(x, axis=0), stats)
+
+    stats_shape = jax.eval_shape(run, learner_state)[1]
+
+    def skip(state):
+      return state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), stats_shape)
+
+    ready = replay.size >= min_slots
+    state, stats = jax.lax.cond(ready, run, skip, learner_state)
+    stats["learner_active"] = ready.astype(jnp.float32)
+    return state, stats
+
+  def iteration(state: TrainState, _):
+    key, act_key, learn_key = jax.random.split(state.key, 3)
+    ls = state.learner
+    carry = (ls.policy_params, ls.normalizer, state.env_state, state.agent_obs, state.scheduler,
+             state.episodes)
+    carry, (transitions, ep_stats, mean_rewards) = jax.lax.scan(
+        act_step, carry, jax.random.split(act_key, config.unroll_length))
+    _, _, env_state, agent_obs, sched, tracker = carry
+    norm = ls.normalizer
+    if config.normalize_observations:
+      norm = normalizer_lib.update(norm, transitions["obs"])
+    replay = replay_lib.insert(state.replay, transitions)
+    learner_state, learner_stats = learn(ls.replace(normalizer=norm), replay, learn_key)
+    metrics = jax.tree.map(lambda x: jnp.sum(x, axis=0), ep_stats)
+    metrics["step_reward"] = jnp.mean(mean_rewards, axis=0)  # [K]
+    metrics.update(learner_stats)
+    metrics.update(scheduler.metrics(sched))
+    env_steps = state.env_steps + config.unroll_length * num_envs
+    metrics["env_steps"] = env_steps
+    metrics["num_updates"] = learner_state.num_updates
+    metrics["replay_steps"] = replay.size * num_envs
+    new_state = TrainState(learner=learner_state, replay=replay, env_state=env_state,
+                           agent_obs=agent_obs, scheduler=sched, episodes=tracker, key=key,
+                           env_steps=env_steps, iterations=state.iterations + 1)
+    return new_state, metrics
+
+  def chunk(state: TrainState):
+    return jax.lax.scan(iteration, state, None, length=config.iterations_per_chunk)
+
+  def evaluate(learner_state: learner_lib.LearnerState, key: jax.Array,
+               num_envs_per_task: int = config.eval_envs,
+               tasks: Optional[Sequence[int]] = None, record_frames: bool = False):
+    """Greedy (mean action) episodes of each listed task's policy, `num_envs_per_task` each.
+
+    Returns per listed task t: 'returns' [T, K] mean episode return of every task under policy t,
+    'success' [T] main-task success at the episode's last step, 'success_any' [T] at any step;
+    with record_frames, 'frames' [E, C, H, W, 3] of the first env of the first listed task.
+    """
+    task_ids = jnp.asarray(tuple(range(num_tasks)) if tasks is None else tuple(tasks), jnp.int32)
+    num_listed = task_ids.shape[0]
+    total = num_listed * num_envs_per_task
+    intention = jnp.repeat(task_ids, num_envs_per_task)  # [E]
+    env_state = env_reset(jax.random.split(key, total))
+    params, norm = learner_state.policy_params, learner_state.normalizer
+
+    def step(carry, _):
+      env_state, alive, returns, success, success_any = carry
+      agent_obs = _sanitize(observe(env_state.obs))
+      mean, _ = learner.policy_apply(params, norm, agent_obs)
+      action = jnp.clip(_select_head(mean, intention), -1.0, 1.0)
+      stepped = env_step_fn(env_state, action)
+      rewards = jnp.nan_to_num(task_rewards(stepped).astype(jnp.float32))
+      s = jnp.nan_to_num(stepped.info["success"].astype(jnp.float32))
+      done = (stepped.done > 0.5) | jnp.isnan(stepped.done)
+      returns = returns + alive[:, None] * rewards
+      success = jnp.where(alive > 0, s, success)
+      success_any = jnp.maximum(success_any, alive * s)
+      alive = alive * (1.0 - done.astype(jnp.float32))
+      frame = env_state.obs["images"][0] if record_frames else None
+      return (stepped, alive, returns, success, success_any), frame
+
+    carry = (env_state, jnp.ones((total,)), jnp.zeros((total, num_tasks)), jnp.zeros((total,)),
+             jnp.zeros((total,)))
+    (_, _, returns, success, success_any), frames = jax.lax.scan(
+        step, carry, None, length=episode_length)
+    per_task = lambda x: jnp.mean(x.reshape((num_listed, num_envs_per_task) + x.shape[1:]), 1)
+    out = {"tasks": task_ids, "returns": per_task(returns), "success": per_task(success),
+           "success_any": per_task(success_any)}
+    if record_frames:
+      out["frames"] = frames
+    return out
+
+  return Trainer(
+      config=config, env=env, inputs=inputs, learner=learner, scheduler=scheduler,
+      init=jax.jit(init), chunk=jax.jit(chunk, donate_argnums=0),
+      evaluate=jax.jit(evaluate, static_argnames=("num_envs_per_task", "tasks",
+                                                  "record_frames")))
+
+
+def summarize_chunk(metrics: Dict[str, Any], task_names: Sequence[str]) -> Dict[str, float]:
+  """Host-side: chunk metrics (leaves [I, ...]) -> flat dict of floats for logging."""
+  import numpy as np  # pylint: disable=g-import-not-at-top
+  m = jax.tree.map(np.asarray, metrics)
+  out = {"env_steps": float(m["env_steps"][-1]), "num_updates": float(m["num_updates"][-1]),
+         "replay_steps": float(m["replay_steps"][-1])}
+  episodes = float(np.sum(m["episodes"]))
+  out["episodes"] = episodes
+  if episodes > 0:
+    returns = np.sum(m["return_sum"], axis=0) / episodes
+    for name, value in zip(task_names, returns):
+      out["return/%s" % name] = float(value)
+    out["success"] = float(np.sum(m["success_sum"]) / episodes)
+    out["success_any"] = float(np.sum(m["success_any_sum"]) / episodes)
+  active = m["learner_active"] > 0
+  per_task_keys = ("critic_loss", "q_mean", "target_mean", "policy_loss_mean",
+                   "policy_loss_stddev", "temperature", "kl_mean", "kl_stddev", "alpha_mean",
+                   "alpha_stddev", "ess_fraction", "policy_std")
+  scalar_keys = ("critic_loss_total", "policy_loss_total", "valid_fraction", "critic_grad_norm",
+                 "policy_grad_norm")
+  if np.any(active):
+    for key in per_task_keys:
+      values = np.mean(m[key][active], axis=0)
+      for name, value in zip(task_names, values):
+        out["learner/%s/%s" % (key, name)] = float(value)
+    for key in scalar_keys:
+      out["learner/%s" % key] = float(np.mean(m[key][active]))
+  for name, value in zip(task_names, m["step_reward"][-1]):
+    out["step_reward/%s" % name] = float(value)
+  for name, value in zip(task_names, np.mean(m["intention_fraction"], axis=0)):
+    out["scheduler/intention/%s" % name] = float(value)
+  out["scheduler/main_reward_seen"] = float(m["main_reward_seen"][-1])
+  out["scheduler/stand_in_uniform_fraction"] = float(np.mean(m["stand_in_uniform_fraction"]))
+  return out
+
+
+def train(trainer: Trainer, key: jax.Array, total_env_steps: int,
+          on_chunk: Optional[Callable[[TrainState, Dict[str, float]], None]] = None,
+          state: Optional[TrainState] = None) -> TrainState:
+  """Host loop: init (or continue from `state`) and run chunks until total_env_steps."""
+  state = trainer.init(key) if state is None else state
+  while int(state.env_steps) < total_env_steps:
+    state, metrics = trainer.chunk(state)
+    if on_chunk is not None:
+      on_chunk(state, summarize_chunk(metrics, trainer.task_names))
+  return state

@@ -1,0 +1,64 @@
+"""Representation models of the paper behind one interface (see `interface`).
+
+  from repmatters import representations
+  rep = representations.make("monet", size="full")
+  params = rep.init(rng, sample_images)          # u8[B, H, W, 3]
+  z = rep.encode(params, images)                 # -> f32[B, rep.dim]
+  loss, metrics = rep.loss(params, batch, rng)
+
+Names: beta_vae_entangled, beta_vae_disentangled, monet, transporter,
+colour_segmentation, random_projection (aliases in `ALIASES`).
+"""
+
+from repmatters.representations import beta_vae
+from repmatters.representations import colour_segmentation
+from repmatters.representations import interface
+from repmatters.representations import monet
+from repmatters.representations import random_projection
+from repmatters.representations import transporter
+from repmatters.representations.interface import BatchSource, Representation, SIZES
+
+NAMES = ("beta_vae_entangled", "beta_vae_disentangled", "monet", "transporter",
+         "colour_segmentation", "random_projection")
+ALIASES = {
+    "vae": "beta_vae_entangled", "entangled_vae": "beta_vae_entangled",
+    "vae_entangled": "beta_vae_entangled", "beta_vae": "beta_vae_entangled",
+    "disentangled_vae": "beta_vae_disentangled", "vae_disentangled": "beta_vae_disentangled",
+    "color_segmentation": "colour_segmentation", "colour": "colour_segmentation",
+    "color": "colour_segmentation", "random": "random_projection",
+}
+# Models whose small / medium variants select dims of one trained full model.
+DISENTANGLED = ("beta_vae_disentangled", "monet", "transporter", "colour_segmentation")
+
+
+def canonical_name(name: str) -> str:
+  key = name.lower().replace("-", "_")
+  key = ALIASES.get(key, key)
+  if key not in NAMES:
+    raise ValueError(f"unknown representation {name!r}; names: {NAMES}, aliases: {sorted(ALIASES)}")
+  return key
+
+
+def make(name: str, size: str = "full", image_size: int = 128, **overrides) -> Representation:
+  """The representation `name` at `size` ('small' | 'medium' | 'full').
+
+  `overrides` are the model's hyper-parameters (e.g. beta=, filters=, learning_rate=);
+  see each module's `make`.
+  """
+  name = canonical_name(name)
+  interface.check_size(size)
+  if name == "beta_vae_entangled":
+    return beta_vae.make(size, entangled=True, image_size=image_size, **overrides)
+  if name == "beta_vae_disentangled":
+    return beta_vae.make(size, entangled=False, image_size=image_size, **overrides)
+  if name == "monet":
+    return monet.make(size, image_size=image_size, **overrides)
+  if name == "transporter":
+    return transporter.make(size, image_size=image_size, **overrides)
+  if name == "colour_segmentation":
+    return colour_segmentation.make(size, image_size=image_size, **overrides)
+  return random_projection.make(size, image_size=image_size, **overrides)
+
+
+__all__ = ["make", "canonical_name", "NAMES", "ALIASES", "DISENTANGLED", "SIZES",
+           "Representation", "BatchSource"]

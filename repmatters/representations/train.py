@@ -1,0 +1,131 @@
+"""A jitted train step, orbax checkpoints with resume, and loading a trained model.
+
+A checkpoint directory (`workdir/checkpoints`) holds, per saved step, the
+`TrainState` and a json `meta` item: model name, size, image size, the
+hyper-parameters passed to `representations.make`, the data description, and
+for disentangled models the chosen dimension subsets (`selection`: {size: dims}).
+`load_representation(workdir, size)` rebuilds the model and its params from it.
+"""
+
+import os
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import flax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import orbax.checkpoint as ocp
+
+from repmatters.representations import interface
+
+
+@flax.struct.dataclass
+class TrainState:
+  step: jax.Array  # i32[]
+  params: Any
+  opt_state: Any
+  rng: jax.Array  # u32[2]
+
+
+def create_train_state(rep: interface.Representation, rng: jax.Array,
+                       sample_batch: Mapping[str, Any]) -> TrainState:
+  init_rng, rng = jax.random.split(rng)
+  params = rep.init(init_rng, jnp.asarray(interface.batch_images(sample_batch)))
+  opt_state = rep.optimizer().init(params)
+  return TrainState(step=jnp.zeros((), jnp.int32), params=params, opt_state=opt_state, rng=rng)
+
+
+def make_train_step(rep: interface.Representation):
+  """-> jitted (state, batch) -> (state, metrics) of one optimiser step on rep.loss."""
+  optimizer = rep.optimizer()
+
+  def step_fn(state: TrainState, batch) -> Tuple[TrainState, Dict[str, jax.Array]]:
+    rng, loss_rng = jax.random.split(state.rng)
+    (loss, metrics), grads = jax.value_and_grad(rep.loss, has_aux=True)(
+        state.params, batch, loss_rng)
+    updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
+    params = optax.apply_updates(state.params, updates)
+    metrics = dict(metrics, loss=loss, grad_norm=optax.global_norm(grads))
+    return state.replace(step=state.step + 1, params=params, opt_state=opt_state, rng=rng), metrics
+
+  return jax.jit(step_fn, donate_argnums=(0,))
+
+
+def device_batch(batch: Mapping[str, Any], keys=("images", "source", "target")) -> Dict[str, jax.Array]:
+  """The image arrays of a source batch as jax arrays (other keys are dropped)."""
+  return {k: jnp.asarray(batch[k]) for k in keys if k in batch}
+
+
+class Checkpointer:
+  """Orbax CheckpointManager of (TrainState, json meta) under `directory`."""
+
+  def __init__(self, directory: str, max_to_keep: int = 3):
+    self.directory = os.path.abspath(directory)
+    self.manager = ocp.CheckpointManager(
+        self.directory, options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True))
+
+  def latest_step(self) -> Optional[int]:
+    return self.manager.latest_step()
+
+  def save(self, state: TrainState, meta: Mapping[str, Any], force: bool = True) -> None:
+    step = int(jax.device_get(state.step))
+    if step in self.manager.all_steps():
+      self.manager.delete(step)  # re-saving a step (e.g. new meta after resume)
+    self.manager.save(step, args=ocp.args.Composite(
+        state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(dict(meta))), force=force)
+    self.manager.wait_until_finished()
+
+  def restore_meta(self, step: Optional[int] = None) -> Dict[str, Any]:
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError(f"no checkpoint under {self.directory}")
+    out = self.manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))
+    return dict(out["meta"])
+
+  def restore(self, template: TrainState, step: Optional[int] = None) -> TrainState:
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError(f"no checkpoint under {self.directory}")
+    abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, template)
+    out = self.manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
+    return out["state"]
+
+  def close(self) -> None:
+    self.manager.close()
+
+
+def checkpoint_dir(workdir: str) -> str:
+  return os.path.join(os.path.abspath(workdir), "checkpoints")
+
+
+def make_from_meta(meta: Mapping[str, Any], size: Optional[str] = None) -> interface.Representation:
+  """The Representation described by a checkpoint's meta (at `size`, default its own)."""
+  from repmatters import representations  # local: avoid an import cycle
+  size = size or meta["size"]
+  if meta["name"] in ("beta_vae_entangled", "random_projection") and size != meta["size"]:
+    raise ValueError(f"{meta['name']} is a separate model per size; this one is {meta['size']}")
+  overrides = dict(meta.get("overrides", {}))
+  rep = representations.make(meta["name"], size, image_size=int(meta["image_size"]), **overrides)
+  selection = meta.get("selection", {}).get(size)
+  if rep.needs_selection:
+    if selection is None:
+      raise ValueError(f"checkpoint has no dimension selection for size {size!r}")
+    rep = rep.with_selection(selection)
+  return rep
+
+
+def load_representation(workdir: str, size: Optional[str] = None, step: Optional[int] = None
+                        ) -> Tuple[interface.Representation, Any]:
+  """(rep, params) of the checkpoint in `workdir` (selection applied for small / medium)."""
+  ckpt = Checkpointer(checkpoint_dir(workdir))
+  try:
+    meta = ckpt.restore_meta(step)
+    rep = make_from_meta(meta, size)
+    s = int(meta["image_size"])
+    sample = {"images": np.zeros((1, s, s, 3), np.uint8)}
+    template = jax.eval_shape(lambda: create_train_state(rep, jax.random.PRNGKey(0), sample))
+    state = ckpt.restore(template, step)
+  finally:
+    ckpt.close()
+  return rep, state.params
