@@ -71,12 +71,11 @@ class Checkpointer:
 
   def save(self, step: int, state, meta: Dict[str, Any]) -> None:
     stored = state if self.save_replay else _strip_replay(state)
-    self.manager.save(
-        step,
-        args=ocp.args.Composite(
-            state=ocp.args.StandardSave(_to_saveable(stored)),
-            policy=ocp.args.StandardSave(_to_saveable(policy_tree(state))),
-            meta=ocp.args.JsonSave(meta)))
+    items = {"state": ocp.args.StandardSave(_to_saveable(stored)),
+             "meta": ocp.args.JsonSave(meta)}
+    if hasattr(state, "learner"):
+      items["policy"] = ocp.args.StandardSave(_to_saveable(policy_tree(state)))
+    self.manager.save(step, args=ocp.args.Composite(**items))
     self.manager.wait_until_finished()
 
   def restore(self, like_state, step: Optional[int] = None) -> Tuple[Any, Dict[str, Any]]:

@@ -165,8 +165,8 @@ def make_learner(config: Config, num_tasks: int, action_size: int) -> Learner:
     stats["critic_loss_total"] = c_loss
     stats["policy_loss_total"] = p_loss
     stats["valid_fraction"] = jnp.mean(mask)
-    stats["critic_grad_norm"] = optax.global_norm(c_grads)
-    stats["policy_grad_norm"] = optax.global_norm(p_grads)
+    stats["critic_grad_norm"] = optax.tree.norm(c_grads)
+    stats["policy_grad_norm"] = optax.tree.norm(p_grads)
     return new_state, stats
 
   return Learner(init=init, update=update, policy_apply=policy_apply, critic_apply=critic_apply)

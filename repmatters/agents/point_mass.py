@@ -7,14 +7,26 @@ sparse: 1 when d < 0.1). Used by the CPU tests and for smoke runs of the trainin
 in green) for the pixel path.
 """
 
-from typing import Tuple
+from typing import Any, Dict, Tuple
 
 import jax
 import jax.numpy as jnp
 
-from repmatters.sim.types import State
+from flax import struct
 
 SUCCESS_RADIUS = 0.1
+
+
+@struct.dataclass
+class State:
+  """Same fields as repmatters.sim.types.State (kept local so this env does not load MuJoCo)."""
+  data: Any
+  obs: Dict[str, jax.Array]
+  reward: jax.Array
+  rewards: jax.Array
+  done: jax.Array
+  metrics: Dict[str, jax.Array]
+  info: Dict[str, Any]
 
 
 class PointMass:

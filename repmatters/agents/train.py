@@ -9,7 +9,7 @@ logs between chunks (no callbacks inside the jitted code).
     trainer = make_train(config, env)
     state = trainer.init(key)
     state, metrics = trainer.chunk(state)     # metrics leaves [iterations_per_chunk, ...]
-    results = trainer.evaluate(state.learner, key)
+    results = trainer.evaluate(state.learner.policy_params, state.learner.normalizer, key)
 """
 
 import dataclasses
@@ -27,7 +27,6 @@ from repmatters.agents import schedulers
 from repmatters.agents.config import Config
 from repmatters.agents.inputs import AgentInputs, make_inputs
 from repmatters.agents.networks import gaussian_log_prob
-from repmatters.sim.wrappers import tree_select
 
 
 @struct.dataclass
@@ -47,6 +46,25 @@ class TrainState:
   key: jax.Array
   env_steps: jax.Array  # int32[]
   iterations: jax.Array  # int32[]
+
+
+def tree_select(mask: jax.Array, on_true: Any, on_false: Any) -> Any:
+  """Per-env select between two trees whose leaves have a leading axis N; mask bool[N]."""
+
+  def select(a, b):
+    return jnp.where(jnp.reshape(mask, mask.shape + (1,) * (a.ndim - 1)), a, b)
+
+  return jax.tree.map(select, on_true, on_false)
+
+
+def env_episode_length(env, default: int) -> int:
+  """The env's episode length: env.episode_length, env.config.episode_length, or `default`."""
+  if hasattr(env, "episode_length"):
+    return int(env.episode_length)
+  env_config = getattr(env, "config", None)
+  if env_config is not None and "episode_length" in env_config:
+    return int(env_config["episode_length"])
+  return default
 
 
 def _sanitize(tree):
@@ -93,7 +111,7 @@ class Trainer:
 
 def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Trainer:
   """Builds the jitted training program of `config` on a single (unbatched) env."""
-  episode_length = int(getattr(env, "episode_length", config.episode_length))
+  episode_length = env_episode_length(env, config.episode_length)
   config = config.replace(episode_length=episode_length)
   inputs = inputs if inputs is not None else make_inputs(config, env)
   num_tasks = len(inputs.task_names)
@@ -229,7 +247,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Tra
   def chunk(state: TrainState):
     return jax.lax.scan(iteration, state, None, length=config.iterations_per_chunk)
 
-  def evaluate(learner_state: learner_lib.LearnerState, key: jax.Array,
+  def evaluate(policy_params: Any, normalizer: normalizer_lib.NormalizerState, key: jax.Array,
                num_envs_per_task: int = config.eval_envs,
                tasks: Optional[Sequence[int]] = None, record_frames: bool = False):
     """Greedy (mean action) episodes of each listed task's policy, `num_envs_per_task` each.
@@ -243,7 +261,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Tra
     total = num_listed * num_envs_per_task
     intention = jnp.repeat(task_ids, num_envs_per_task)  # [E]
     env_state = env_reset(jax.random.split(key, total))
-    params, norm = learner_state.policy_params, learner_state.normalizer
+    params, norm = policy_params, normalizer
 
     def step(carry, _):
       env_state, alive, returns, success, success_any = carry
@@ -272,9 +290,15 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Tra
       out["frames"] = frames
     return out
 
+  jit_init = jax.jit(init)
+
+  def committed_init(key):
+    # Commit to the device, as restored checkpoints are, so `chunk` compiles once for both.
+    return jax.device_put(jit_init(key), jax.devices()[0])
+
   return Trainer(
       config=config, env=env, inputs=inputs, learner=learner, scheduler=scheduler,
-      init=jax.jit(init), chunk=jax.jit(chunk, donate_argnums=0),
+      init=committed_init, chunk=jax.jit(chunk, donate_argnums=0),
       evaluate=jax.jit(evaluate, static_argnames=("num_envs_per_task", "tasks",
                                                   "record_frames")))
 

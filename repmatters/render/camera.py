@@ -18,6 +18,9 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+# f32 matmuls on GPU default to TF32 (~1e-3 relative error): use full precision
+HIGHEST = jax.lax.Precision.HIGHEST
+
 
 def pixel_directions(fovy_deg, height: int, width: int, xnp=jnp, dtype=np.float32):
   """Unit ray directions in the camera frame, one per pixel, row-major.
@@ -87,8 +90,8 @@ def light_poses(mj_model: mujoco.MjModel, mjx_model, data) -> Tuple[jax.Array, j
   mode = mj_model.light_mode
   xpos = data.xpos[body]  # [L, 3]
   xmat = data.xmat[body]  # [L, 3, 3]
-  pos_fixed = xpos + jnp.einsum("lij,lj->li", xmat, mjx_model.light_pos)
-  dir_fixed = jnp.einsum("lij,lj->li", xmat, mjx_model.light_dir)
+  pos_fixed = xpos + jnp.einsum("lij,lj->li", xmat, mjx_model.light_pos, precision=HIGHEST)
+  dir_fixed = jnp.einsum("lij,lj->li", xmat, mjx_model.light_dir, precision=HIGHEST)
   pos0 = jnp.asarray(mj_model.light_pos0, dtype=jnp.float32)
   dir0 = jnp.asarray(mj_model.light_dir0, dtype=jnp.float32)
   poscom0 = jnp.asarray(mj_model.light_poscom0, dtype=jnp.float32)

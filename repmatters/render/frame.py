@@ -16,3 +16,25 @@ class Frame:
   rgb: jax.Array
   depth: jax.Array
   segmentation: jax.Array
+
+
+@struct.dataclass
+class Poses:
+  """The part of an mjx.Data a renderer reads (world frame; vmap adds batch axes).
+
+  Renderers accept it in place of a Data: it is small, and unlike MJX-Warp Data (whose
+  contact arrays are shared by all worlds) it can be reshaped into chunks of envs.
+  """
+  geom_xpos: jax.Array    # f[G, 3]
+  geom_xmat: jax.Array    # f[G, 3, 3]
+  cam_xpos: jax.Array     # f[ncam, 3]
+  cam_xmat: jax.Array     # f[ncam, 3, 3]
+  xpos: jax.Array         # f[nbody, 3] (light poses)
+  xmat: jax.Array         # f[nbody, 3, 3]
+  subtree_com: jax.Array  # f[nbody, 3]
+
+  @classmethod
+  def from_data(cls, data) -> "Poses":
+    return cls(geom_xpos=data.geom_xpos, geom_xmat=data.geom_xmat, cam_xpos=data.cam_xpos,
+               cam_xmat=data.cam_xmat, xpos=data.xpos, xmat=data.xmat,
+               subtree_com=data.subtree_com)

@@ -2,10 +2,8 @@
 
 from typing import Sequence, Tuple
 
-import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
 
 from repmatters.render import camera
 from repmatters.render import raycast
@@ -70,8 +68,9 @@ class JaxRenderer:
     t, k, scene, d, (cam_pos, cam_mat) = self.cast(mjx_model, data)
     normal = raycast.surface_normal(self.geoms, scene, t, k, d)
     lpos, ldir = camera.light_poses(self.mj_model, mjx_model, data)  # [L, 3]
-    lpos_c = jnp.einsum("cji,clj->cli", cam_mat, lpos[None] - cam_pos[:, None])
-    ldir_c = jnp.einsum("cji,lj->cli", cam_mat, ldir)
+    lpos_c = jnp.einsum("cji,clj->cli", cam_mat, lpos[None] - cam_pos[:, None],
+                        precision=raycast.HIGHEST)
+    ldir_c = jnp.einsum("cji,lj->cli", cam_mat, ldir, precision=raycast.HIGHEST)
     rgb = shading.shade(self.mj_model, mjx_model, self.geoms, scene, lpos_c, ldir_c, t, k,
                         d, normal, self.shadows, self.layout, self.background)
     c, h, w = self.num_cameras, self.height, self.width

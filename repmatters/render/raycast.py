@@ -7,12 +7,15 @@ All per-pixel math is elementwise on broadcast arrays (no matmuls, no per-ray lo
 XLA fuses the whole cast into a few kernels. Vectors in the hot code are tuples (x, y, z)
 of arrays. A miss is t = inf. The intersection rules follow MuJoCo's `mj_ray`: planes
 are hit from their +z side only (bounded by size[0:2] when those are > 0), and a ray
-starting inside a sphere, ellipsoid or box hits its far side.
+starting inside a sphere, ellipsoid or box hits its far side (a ray starting inside a
+capsule is not handled: cameras and shadow-ray origins are outside every geom).
+Transparency other than alpha == 0 is ignored: such geoms are opaque here.
 """
 
 import dataclasses
 from typing import Dict, Sequence, Tuple
 
+from flax import struct
 import jax
 from jax import lax
 import jax.numpy as jnp
@@ -29,6 +32,7 @@ MINVAL = 1e-15  # mujoco.mjMINVAL
 DEFAULT_GEOMGROUP = (1, 1, 1, 0, 0, 0)  # mjvOption default: groups 0-2 visible
 
 Vec = Tuple[jax.Array, jax.Array, jax.Array]
+HIGHEST = lax.Precision.HIGHEST  # f32 matmuls on GPU default to TF32 (~1e-3 rel. error)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,7 +41,7 @@ class GeomSet:
 
   ids:      int[Gv] MuJoCo geom ids, ascending (the segmentation labels).
   types:    int[Gv] mjtGeom of each.
-  bounded:  bool[Gv] plane with a finite rectangle (size[0] > 0 and size[1] > 0).
+  bounded:  bool[Gv] plane limited along x or y (size[0] > 0 or size[1] > 0).
   by_type:  mjtGeom -> int[Gt] positions into `ids` of the geoms of that type.
   """
   ids: np.ndarray
@@ -90,7 +94,7 @@ def visible_geoms(mj_model: mujoco.MjModel,
     raise ValueError(f"renderer supports plane/sphere/capsule/ellipsoid/box geoms only; "
                      f"visible geoms of other types: {names} (hide them with a geom group)")
   size = np.asarray(mj_model.geom_size)[ids]
-  bounded = (types == PLANE) & (size[:, 0] > 0) & (size[:, 1] > 0)
+  bounded = (types == PLANE) & ((size[:, 0] > 0) | (size[:, 1] > 0))
   by_type = {t: np.nonzero(types == t)[0].astype(np.int32) for t in SUPPORTED_TYPES
              if np.any(types == t)}
   return GeomSet(ids=ids, types=types, bounded=bounded, by_type=by_type)
@@ -106,8 +110,9 @@ def camera_frames(cam_pos, cam_mat, geom_pos, geom_mat):
   Returns:
     rot f[C, G, 3, 3] geom-to-camera rotations, pos f[C, G, 3] geom centres in camera frames.
   """
-  rot = jnp.einsum("cji,gjk->cgik", cam_mat, geom_mat)
-  pos = jnp.einsum("cji,cgj->cgi", cam_mat, geom_pos[None] - cam_pos[:, None])
+  rot = jnp.einsum("cji,gjk->cgik", cam_mat, geom_mat, precision=HIGHEST)
+  pos = jnp.einsum("cji,cgj->cgi", cam_mat, geom_pos[None] - cam_pos[:, None],
+                   precision=HIGHEST)
   return rot, pos
 
 
@@ -146,8 +151,9 @@ def _unstack(x) -> Vec:
 def hit_plane(size: Vec, p: Vec, v: Vec, bounded: bool):
   t = -p[2] / v[2]
   ok = (v[2] <= -MINVAL) & (t >= 0)
-  if bounded:
-    ok &= (jnp.abs(p[0] + t * v[0]) <= size[0]) & (jnp.abs(p[1] + t * v[1]) <= size[1])
+  if bounded:  # a size of 0 leaves that axis unbounded
+    for i in range(2):
+      ok &= (size[i] <= 0) | (jnp.abs(p[i] + t * v[i]) <= size[i])
   return jnp.where(ok, t, jnp.inf)
 
 
@@ -227,9 +233,9 @@ def _hit(gtype: int, size: Vec, p: Vec, v: Vec, bounded: bool = False):
 # ------------------------------------------------------------------------------- the cast
 
 
-@dataclasses.dataclass(frozen=True)
+@struct.dataclass
 class Scene:
-  """Visible geoms of one env in the frames of C cameras (a pytree-free bundle).
+  """Visible geoms of one env in the frames of C cameras (a pytree).
 
   rot:  f[C, Gv, 3, 3] geom-to-camera rotations.
   pos:  f[C, Gv, 3] geom centres in camera frames.

@@ -42,7 +42,7 @@ def make_renderer(mj_model: mujoco.MjModel, cameras: Sequence[str | int] = (0,),
       a CUDA GPU is present and num_worlds is given, else jax).
     num_worlds: batch size for the warp backend's render context.
     geomgroup: 6 flags, visible geom groups (default 0-2, like MuJoCo's viewer).
-    **kwargs: backend options (jax: layout, background).
+    **kwargs: options of the jax backend (layout, background); ignored by warp.
 
   Returns:
     A JaxRenderer or WarpRenderer. Both have `__call__(mjx_model, data) -> Frame` and

@@ -9,7 +9,6 @@ times (cos theta)^exponent inside a spot's cutoff cone and 0 outside; vis_l is 0
 where a shadow ray (hard shadows) toward a castshadow light is blocked.
 """
 
-import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np

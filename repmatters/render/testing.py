@@ -111,7 +111,7 @@ def random_basket_state(mj_model: mujoco.MjModel, mj_data: mujoco.MjData,
 
   Arm joints: the home posture plus uniform noise of +-`spread` rad, clipped to the
   joint ranges (spread=None: uniform over the whole ranges); fingers anywhere in their
-  stroke; cubes at random x 0.5-0.7, y -0.1..0.1 resting or up to 15 cm above the
+  stroke; cubes at random x 0.5-0.7, y -0.1..0.1 resting or up to 10 cm above the
   basket floor, random orientation.
   """
   from repmatters.sim import scene  # pylint: disable=g-import-not-at-top
@@ -127,7 +127,35 @@ def random_basket_state(mj_model: mujoco.MjModel, mj_data: mujoco.MjData,
   qpos[ids.finger_qpos] = rng.uniform(0, scene.FINGER_STROKE, 2)
   for adr in ids.cube_qpos:
     qpos[adr:adr + 3] = [rng.uniform(0.5, 0.7), rng.uniform(-0.1, 0.1),
-                         scene.CUBE_REST_Z + rng.uniform(0.0, 0.15)]
+                         scene.CUBE_REST_Z + rng.uniform(0.0, 0.1)]
     quat = rng.normal(size=4)
     qpos[adr + 3:adr + 7] = quat / np.linalg.norm(quat)
   mujoco.mj_forward(mj_model, mj_data)
+
+
+def batch_data(mj_model: mujoco.MjModel, datas: Sequence[mujoco.MjData], impl: str = "jax"):
+  """Stacks MjData states into one batched mjx.Data (leading axis = len(datas)).
+
+  impl="warp": a Warp Data from vmap(make_data) with the states' qpos and the pose
+  fields a renderer reads (geoms, cameras, bodies, lights) copied from MjData, so no
+  MJX-Warp physics kernel has to be compiled.
+  """
+  import jax  # pylint: disable=g-import-not-at-top
+  import jax.numpy as jnp  # pylint: disable=g-import-not-at-top
+  from mujoco import mjx  # pylint: disable=g-import-not-at-top
+  if impl != "warp":
+    parts = [mjx.put_data(mj_model, d) for d in datas]
+    return jax.tree.map(lambda *x: jnp.stack(x), *parts)
+  n = len(datas)
+  batch = jax.vmap(lambda _: mjx.make_data(mj_model, impl="warp", naconmax=64 * n, njmax=64))(
+      jnp.arange(n))
+  get = lambda name, shape=None: jnp.asarray(
+      np.stack([getattr(d, name).reshape(shape or getattr(d, name).shape) for d in datas]),
+      jnp.float32)
+  batch = batch.replace(
+      qpos=get("qpos"), xpos=get("xpos"), xmat=get("xmat", (-1, 3, 3)),
+      xquat=get("xquat"), subtree_com=get("subtree_com"), geom_xpos=get("geom_xpos"),
+      geom_xmat=get("geom_xmat", (-1, 3, 3)), cam_xpos=get("cam_xpos"),
+      cam_xmat=get("cam_xmat", (-1, 3, 3)))
+  return batch.tree_replace({"_impl.light_xpos": get("light_xpos"),
+                             "_impl.light_xdir": get("light_xdir")})

@@ -6,8 +6,8 @@ num_worlds == 1). Each call refits the BVH and renders; `render` returns the Dat
 that `mjx.render` returns, and callers must carry that Data forward (it holds the
 token that orders refit -> render; a stale token gives stale frames).
 
-Data of MJX's JAX implementation is accepted too: its geom, camera and light poses
-are copied into a small MJX-Warp Data per call (the JAX Data is then returned as is).
+Data of MJX's JAX implementation, or a `Poses`, is accepted too: its geom, camera and
+light poses are copied into a small MJX-Warp Data per call (and returned as given).
 Warp's depth is planar (along the optical axis); it is converted to distance along
 the pixel ray to match the JAX renderer. Specular highlights are off and occluded
 lights contribute nothing, as in the JAX renderer.
@@ -61,7 +61,8 @@ class WarpRenderer:
     self._cos = -camera.pixel_directions(mj_model.cam_fovy[self.cam_ids], self.height,
                                          self.width, xnp=np)[..., 2]  # [C, P]
     self._mx = mjx.put_model(mj_model, impl="warp")
-    self._template = None
+    # made eagerly: a Data created while tracing would leak tracers into later calls
+    self._template = mjx.make_data(mj_model, impl="warp", naconmax=1, njmax=1)
 
   @property
   def num_cameras(self) -> int:
@@ -69,8 +70,6 @@ class WarpRenderer:
 
   def _warp_data(self, mjx_model, data):
     """A Warp Data carrying `data`'s poses (for Data of the JAX implementation)."""
-    if self._template is None:
-      self._template = mjx.make_data(self.mj_model, impl="warp", naconmax=1, njmax=1)
     lpos, ldir = camera.light_poses(self.mj_model, mjx_model, data)
     d = self._template.replace(geom_xpos=data.geom_xpos, geom_xmat=data.geom_xmat,
                                cam_xpos=data.cam_xpos, cam_xmat=data.cam_xmat)
@@ -96,7 +95,7 @@ class WarpRenderer:
       sg = jax.lax.slice_in_dim(seg_all, self._seg_adr[c], self._seg_adr[c] + p,
                                 axis=seg_all.ndim - 2)[..., 0]
       segs.append(sg)
-    if data.qpos.ndim == 1 and rgb_all.ndim == 2:  # unbatched call, num_worlds == 1
+    if data.geom_xpos.ndim == 2 and rgb_all.ndim == 2:  # unbatched call, num_worlds == 1
       rgbs, depths, segs = [[x[0] for x in xs] for xs in (rgbs, depths, segs)]
     lead = rgbs[0].shape[:-2]
     shape = lead + (self.num_cameras, self.height, self.width)

@@ -106,6 +106,7 @@ class Representation:
   needs_selection: bool = False
 
   def __post_init__(self):
+    object.__setattr__(self, "_init_jit", jax.jit(self.init_fn))
     object.__setattr__(self, "_encode_full_jit", jax.jit(self.encode_fn))
     if self.selection is not None:
       idx = jnp.asarray(self.selection, jnp.int32)
@@ -115,8 +116,8 @@ class Representation:
       object.__setattr__(self, "_encode_jit", self._encode_full_jit)
 
   def init(self, rng: jax.Array, sample_images: jax.Array) -> Params:
-    """Parameters for images like `sample_images` (u8[B, H, W, 3])."""
-    return self.init_fn(rng, sample_images)
+    """Parameters for images like `sample_images` (u8[B, H, W, 3]) (jitted)."""
+    return self._init_jit(rng, sample_images)
 
   def encode(self, params: Params, images: jax.Array) -> jax.Array:
     """u8[B, H, W, 3] -> f32[B, dim] (jitted)."""

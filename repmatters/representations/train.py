@@ -36,6 +36,10 @@ def create_train_state(rep: interface.Representation, rng: jax.Array,
   return TrainState(step=jnp.zeros((), jnp.int32), params=params, opt_state=opt_state, rng=rng)
 
 
+def global_norm(tree) -> jax.Array:
+  return jnp.sqrt(sum(jnp.sum(jnp.square(x)) for x in jax.tree.leaves(tree)))
+
+
 def make_train_step(rep: interface.Representation):
   """-> jitted (state, batch) -> (state, metrics) of one optimiser step on rep.loss."""
   optimizer = rep.optimizer()
@@ -46,7 +50,7 @@ def make_train_step(rep: interface.Representation):
         state.params, batch, loss_rng)
     updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
-    metrics = dict(metrics, loss=loss, grad_norm=optax.global_norm(grads))
+    metrics = dict(metrics, loss=loss, grad_norm=global_norm(grads))
     return state.replace(step=state.step + 1, params=params, opt_state=opt_state, rng=rng), metrics
 
   return jax.jit(step_fn, donate_argnums=(0,))

@@ -1,0 +1,68 @@
+"""Trains the multi-task MPO agent (SAC-X style) on a repmatters domain.
+
+  python experiments/train_agent.py --task=lift --inputs=state --scheduler=sacq_improved \
+      --num_envs=1024 --total_env_steps=20000000 --workdir=/tmp/lift_state
+
+Writes TensorBoard scalars (<workdir>/tb), episodes.csv (returns and success per task against
+env steps and wall-clock), orbax checkpoints (<workdir>/checkpoints) and experiment.json.
+Rerunning with the same workdir resumes from the newest checkpoint. `--override name=value`
+sets any field of repmatters.agents.config.Config (e.g. --override=batch_size=256).
+"""
+
+import repmatters  # noqa: F401  (sets XLA flags before jax is imported)
+
+import json
+import logging
+
+from absl import app, flags
+
+from repmatters.agents import experiment
+from repmatters.agents import runner
+
+FLAGS = flags.FLAGS
+flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
+flags.DEFINE_string("inputs", "state", "state | pixels | <representation name>")
+flags.DEFINE_string("representation_dir", "", "directory of the frozen representation")
+flags.DEFINE_integer("representation_size", 0, "embedding size of the representation (0: its own)")
+flags.DEFINE_string("aux_tasks", "handcrafted", "handcrafted | <representation name>")
+flags.DEFINE_enum("scheduler", "sacq_improved", ["uniform", "sacq", "sacq_improved"],
+                  "intention scheduler")
+flags.DEFINE_integer("num_envs", 256, "parallel envs")
+flags.DEFINE_integer("total_env_steps", 10_000_000, "env steps over all envs")
+flags.DEFINE_string("workdir", None, "output and checkpoint directory")
+flags.DEFINE_integer("seed", 0, "random seed")
+flags.DEFINE_list("cameras", [], "camera names for pixel / representation inputs")
+flags.DEFINE_integer("image_size", 64, "camera image size")
+flags.DEFINE_integer("episode_length", 0, "episode length (0: the env's default)")
+flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
+flags.DEFINE_float("checkpoint_every_s", 300.0, "seconds between checkpoints")
+flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many seconds (0: never)")
+flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every N chunks (0: off)")
+flags.DEFINE_bool("save_replay", True, "checkpoint the replay contents (else refill on resume)")
+flags.DEFINE_bool("progress", True, "show a progress bar")
+flags.mark_flag_as_required("workdir")
+
+
+def spec_from_flags() -> experiment.Spec:
+  return experiment.Spec(
+      task=FLAGS.task, inputs=FLAGS.inputs, scheduler=FLAGS.scheduler,
+      aux_tasks=FLAGS.aux_tasks, num_envs=FLAGS.num_envs, seed=FLAGS.seed,
+      representation_dir=FLAGS.representation_dir,
+      representation_size=FLAGS.representation_size, cameras=list(FLAGS.cameras),
+      image_size=FLAGS.image_size, episode_length=FLAGS.episode_length,
+      overrides=list(FLAGS.override))
+
+
+def main(argv):
+  del argv
+  logging.getLogger().setLevel(logging.INFO)
+  summary = runner.run_training(
+      spec_from_flags(), FLAGS.workdir, FLAGS.total_env_steps,
+      checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
+      eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
+      save_replay=FLAGS.save_replay)
+  print(json.dumps(summary, indent=1, sort_keys=True))
+
+
+if __name__ == "__main__":
+  app.run(main)

@@ -1,0 +1,74 @@
+"""Checkpoints restore the exact training state: a resumed chunk equals an uninterrupted one."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from repmatters.agents import train as train_lib
+from repmatters.agents.checkpoint import Checkpointer
+from repmatters.agents.config import Config
+from repmatters.agents.point_mass import PointMass
+
+TINY = Config(policy_torso_size=16, policy_head_size=16, critic_torso_size=16,
+              critic_head_size=16, num_envs=4, unroll_length=4, updates_per_iteration=2,
+              iterations_per_chunk=3, batch_size=4, num_samples=4, replay_capacity=256,
+              min_replay_steps=16, switch_every=4, scheduler="sacq_improved")
+
+
+def _assert_trees_equal(a, b):
+  leaves_a, leaves_b = jax.tree.leaves(a), jax.tree.leaves(b)
+  assert len(leaves_a) == len(leaves_b)
+  for x, y in zip(leaves_a, leaves_b):
+    np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_restored_state_continues_exactly(tmp_path):
+  trainer = train_lib.make_train(TINY, PointMass(episode_length=8))
+  key = jax.random.PRNGKey(3)
+  state, _ = trainer.chunk(trainer.init(key))
+  assert int(state.learner.num_updates) > 0
+  kept = jax.tree.map(jnp.copy, state)
+  ckpt = Checkpointer(str(tmp_path / "ckpt"))
+  ckpt.save(int(state.env_steps), state, {"note": "test", "env_steps": int(state.env_steps)})
+  assert ckpt.latest_step() == int(kept.env_steps)
+  restored, meta = ckpt.restore(jax.eval_shape(trainer.init, key))
+  assert meta["note"] == "test"
+  _assert_trees_equal(restored, kept)
+  policy, _ = ckpt.restore_policy({"policy_params": kept.learner.policy_params,
+                                   "normalizer": kept.learner.normalizer})
+  _assert_trees_equal(policy["policy_params"], kept.learner.policy_params)
+  ckpt.close()
+  # The resumed chunk and the uninterrupted one agree to the bit.
+  resumed, metrics_resumed = trainer.chunk(restored)
+  straight, metrics_straight = trainer.chunk(kept)
+  _assert_trees_equal(resumed, straight)
+  _assert_trees_equal(metrics_resumed, metrics_straight)
+
+  # Without replay contents: everything else restored, the replay restarts empty.
+  light = Checkpointer(str(tmp_path / "light"), save_replay=False)
+  light.save(1, straight, {})
+  restored, _ = light.restore(jax.eval_shape(trainer.init, key))
+  light.close()
+  assert int(restored.replay.size) == 0
+  assert restored.replay.data["obs"]["features"].shape == straight.replay.data["obs"][
+      "features"].shape
+  _assert_trees_equal(restored.learner, straight.learner)
+  _assert_trees_equal(restored.scheduler, straight.scheduler)
+
+
+@struct.dataclass
+class _WithKey:
+  key: jax.Array
+  value: jax.Array
+
+
+def test_typed_prng_keys_round_trip(tmp_path):
+  tree = _WithKey(key=jax.random.key(5), value=jnp.arange(3.0))
+  ckpt = Checkpointer(str(tmp_path / "keys"))
+  ckpt.save(0, tree, {})
+  restored, _ = ckpt.restore(tree)
+  ckpt.close()
+  assert jax.dtypes.issubdtype(restored.key.dtype, jax.dtypes.prng_key)
+  np.testing.assert_array_equal(jax.random.key_data(restored.key), jax.random.key_data(tree.key))
+  np.testing.assert_array_equal(restored.value, tree.value)

@@ -1,0 +1,79 @@
+"""The binaries end to end on CPU: train, checkpoint, resume after a stop, evaluate (+ GIF)."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+TINY = ["--task=point_mass", "--num_envs=8", "--scheduler=sacq_improved", "--progress=false",
+        "--override=policy_torso_size=16", "--override=policy_head_size=16",
+        "--override=critic_torso_size=16", "--override=critic_head_size=16",
+        "--override=batch_size=8", "--override=num_samples=4", "--override=unroll_length=8",
+        "--override=iterations_per_chunk=4", "--override=updates_per_iteration=2",
+        "--override=min_replay_steps=128", "--override=replay_capacity=2048",
+        "--override=switch_every=4", "--override=eval_envs=4", "--episode_length=16"]
+
+
+def _run(args, cache_dir):
+  env = dict(os.environ)
+  env["JAX_COMPILATION_CACHE_DIR"] = str(cache_dir)  # the resumed run reuses the compiled chunk
+  env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+  env["JAX_PLATFORMS"] = "cpu"
+  proc = subprocess.run([sys.executable] + args, cwd=ROOT, env=env, capture_output=True,
+                        text=True, timeout=300)
+  assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+  return proc.stdout, proc.stderr
+
+
+def _csv_steps(workdir):
+  with open(os.path.join(workdir, "episodes.csv")) as f:
+    rows = list(csv.DictReader(f))
+  return [int(r["env_steps"]) for r in rows], rows
+
+
+def test_train_checkpoint_resume_evaluate(tmp_path):
+  workdir = str(tmp_path / "run")
+  cache = tmp_path / "jax_cache"
+  steps_per_chunk = 8 * 8 * 4
+  # A first run that stops (as an interrupted job would) after one chunk.
+  _run(["experiments/train_agent.py", "--workdir=" + workdir, "--total_env_steps=%d" %
+        (3 * steps_per_chunk), "--stop_after_s=0.001"] + TINY, cache)
+  ckpts = os.listdir(os.path.join(workdir, "checkpoints"))
+  assert ckpts == [str(steps_per_chunk)], ckpts
+  first_steps, _ = _csv_steps(workdir)
+  assert first_steps == [steps_per_chunk]
+  assert os.listdir(os.path.join(workdir, "tb"))
+
+  # Resume to the end.
+  out, err = _run(["experiments/train_agent.py", "--workdir=" + workdir, "--total_env_steps=%d" %
+                   (3 * steps_per_chunk)] + TINY, cache)
+  assert "resumed from %s at %d env steps" % (workdir, steps_per_chunk) in err
+  ckpts = sorted(int(c) for c in os.listdir(os.path.join(workdir, "checkpoints")))
+  assert ckpts == [steps_per_chunk, 3 * steps_per_chunk], ckpts
+  steps, rows = _csv_steps(workdir)
+  assert steps == [steps_per_chunk, 2 * steps_per_chunk, 3 * steps_per_chunk]
+  # Wall-clock continues across the restart; returns of every task are logged.
+  assert float(rows[-1]["wall_clock_s"]) > float(rows[0]["wall_clock_s"])
+  assert {"return_near", "return_right", "return_reach", "success"} <= set(rows[0])
+  summary = json.loads(out)
+  assert summary["env_steps"] == 3 * steps_per_chunk
+  assert summary["num_updates"] > 0
+
+  # Evaluate the newest checkpoint, with a GIF of the main task's cameras.
+  gif = str(tmp_path / "rollout.gif")
+  out_json = str(tmp_path / "eval.json")
+  _run(["experiments/evaluate.py", "--workdir=" + workdir, "--num_envs=4", "--gif=" + gif,
+        "--output=" + out_json], cache)
+  with open(out_json) as f:
+    result = json.load(f)
+  assert result["env_steps"] == 3 * steps_per_chunk
+  assert result["main_task"] == "reach"
+  assert set(result["tasks"]) == {"near", "right", "reach"}
+  assert 0.0 <= result["success_rate"] <= 1.0
+  for task in result["tasks"].values():
+    assert set(task) == {"return", "returns_all_tasks", "success", "success_any"}
+  assert os.path.getsize(gif) > 0

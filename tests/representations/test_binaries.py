@@ -1,0 +1,60 @@
+"""The train binary runs a few steps, checkpoints and resumes; the evaluator reads it."""
+
+import json
+import os
+import subprocess
+import sys
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def run(script, *args):
+  cmd = [sys.executable, os.path.join(REPO, "experiments", script), *args]
+  out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, PYTHONPATH=REPO))
+  assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+  return out.stdout
+
+
+def test_train_resume_and_evaluate(tmp_path):
+  workdir = str(tmp_path / "vae")
+  common = ["--model=beta_vae_disentangled", "--size=small", f"--workdir={workdir}",
+            "--image_size=32", "--batch_size=4", "--log_every=2", "--figure_every=3",
+            "--checkpoint_every=3", "--selection_samples=64"]
+  out = run("train_representation.py", "--steps=4", *common)
+  assert "step 4" in out
+  ckpts = os.path.join(workdir, "checkpoints")
+  assert sorted(int(s) for s in os.listdir(ckpts) if s.isdigit()) == [3, 4]
+  assert os.path.exists(os.path.join(workdir, "figures", "step_00000003.png"))
+  assert any(f.startswith("events") for f in os.listdir(os.path.join(workdir, "tb")))
+  with open(os.path.join(workdir, "selection.json")) as f:
+    sel = json.load(f)
+  assert len(sel["selection"]["small"]) == 2 and len(sel["selection"]["medium"]) == 16
+
+  out = run("train_representation.py", "--steps=6", *common)
+  assert "resumed from step 4" in out and "step 6" in out
+  with open(os.path.join(workdir, "selection.json")) as f:
+    sel = json.load(f)  # re-chosen for the resumed model
+
+  result_path = str(tmp_path / "eval.json")
+  out = run("evaluate_representation.py", f"--workdir={workdir}", "--size=small",
+            "--num_frames=64", "--batch_size=32", f"--output={result_path}")
+  with open(result_path) as f:
+    result = json.load(f)
+  assert result["size"] == "small" and result["frames"] == 64
+  assert result["selection"] == sel["selection"]["small"]
+  for key in ("reconstruction_mse", "mig_full", "dci_disentanglement_full", "mig_selected"):
+    assert key in result and key in out
+
+
+def test_untrained_model_checkpoint(tmp_path):
+  workdir = str(tmp_path / "colour")
+  out = run("train_representation.py", "--model=colour_segmentation", "--size=small",
+            f"--workdir={workdir}", "--image_size=32", "--steps=5")
+  assert "step 0" in out
+  out = run("evaluate_representation.py", f"--workdir={workdir}", "--num_frames=256")
+  assert "colour_segmentation" in out
+  with open(os.path.join(workdir, "eval_small.json")) as f:
+    result = json.load(f)
+  # colour means are exact square positions: almost all information about the factors.
+  assert result["dci_informativeness_full"] > 0.8
