@@ -13,11 +13,13 @@
    same scan without rendering for reference.
 With --chunk=K the batch is rendered K envs at a time (lax.map over num_envs / K chunks,
 vmap inside) to cap the renderer's memory; the Warp render context is then made for K
-worlds. Peak device memory comes from jax's memory_stats (GPU only).
+worlds. Peak device memory comes from jax's memory_stats (GPU only). The last line is a
+one-line summary; --json_out appends the numbers as one JSON line.
 """
 
 import repmatters  # noqa: F401  (sets XLA flags before jax)
 
+import json
 import time
 
 from absl import app
@@ -42,6 +44,7 @@ _CHUNK = flags.DEFINE_integer("chunk", 0, "render this many envs at a time (0: a
 _IMPL = flags.DEFINE_enum("impl", "auto", ["auto", "jax", "warp"], "physics implementation")
 _PHYSICS = flags.DEFINE_bool("physics", True, "also time physics + rendering")
 _SEED = flags.DEFINE_integer("seed", 0, "random seed")
+_JSON_OUT = flags.DEFINE_string("json_out", "", "append one JSON line of results to this file")
 
 
 def _camera_names():
@@ -118,16 +121,38 @@ def main(argv):
   t0 = time.perf_counter()
   jax.block_until_ready(render_all(mx, state.data))
   print("renderer compile + first call: %.1f s" % (time.perf_counter() - t0))
+  result = {"device": jax.devices()[0].device_kind, "backend": renderer.backend,
+            "layout": _LAYOUT.value if renderer.backend == "jax" else None,
+            "physics_impl": env.impl, "num_envs": n, "cameras": list(cams), "image_size": size,
+            "shadows": _SHADOWS.value, "chunk": chunk}
   dt = _time(render_all, mx, state.data, repeats=_REPEATS.value)
+  result["frames_per_s"] = frames / dt
   print("renderer alone (rgb+depth+seg): %.3f ms per call, %.0f camera-frames/s"
         % (dt * 1e3, frames / dt))
   dt = _time(render_rgb, mx, state.data, repeats=_REPEATS.value)
+  result["frames_per_s_rgb_only"] = frames / dt
   print("renderer alone (rgb only):      %.3f ms per call, %.0f camera-frames/s"
         % (dt * 1e3, frames / dt))
-  print("peak device memory after renderer: %s" % _peak_memory())
+  result["peak_memory_renderer"] = _peak_memory()
+  print("peak device memory after renderer: %s" % result["peak_memory_renderer"])
 
-  if not _PHYSICS.value:
-    return
+  if _PHYSICS.value:
+    _physics(env, renderer, state, result)
+  print("summary: %s %s | %d envs x %d cams %dpx | %.0f camera-frames/s (renderer) | "
+        "%s env-steps/s physics+render | %s physics only | peak %s"
+        % (renderer.backend, result["layout"] or "", n, len(cams), size, result["frames_per_s"],
+           "%.0f" % result["steps_per_s_render"] if "steps_per_s_render" in result else "-",
+           "%.0f" % result["steps_per_s_physics"] if "steps_per_s_physics" in result else "-",
+           result.get("peak_memory", result["peak_memory_renderer"])))
+  if _JSON_OUT.value:
+    with open(_JSON_OUT.value, "a") as f:
+      f.write(json.dumps(result) + "\n")
+
+
+def _physics(env, renderer, state, result):
+  """Times env steps with and without rendering in one jitted lax.scan."""
+  n, chunk = _NUM_ENVS.value, _CHUNK.value
+  mx = env.mjx_model
 
   # 2. physics + rendering in one scan
   step = jax.vmap(env.step)
@@ -163,9 +188,11 @@ def main(argv):
     compile_s = time.perf_counter() - t0
     dt = _time(fn, state, key, repeats=1)
     label = "physics + render" if with_render else "physics only    "
+    result["steps_per_s_render" if with_render else "steps_per_s_physics"] = n * _STEPS.value / dt
     print("%s: %.0f env-steps/s (%d steps x %d envs in %.3f s; compile+first %.1f s)"
           % (label, n * _STEPS.value / dt, _STEPS.value, n, dt, compile_s))
-  print("peak device memory: %s" % _peak_memory())
+  result["peak_memory"] = _peak_memory()
+  print("peak device memory: %s" % result["peak_memory"])
 
 
 if __name__ == "__main__":

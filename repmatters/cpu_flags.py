@@ -1,23 +1,37 @@
 """XLA flags that must be set before jax is imported.
 
-On CPU, XLA's fusion emitters make MJX kinematics of a deep chain ~1000x slower
-(FACTS §4). Importing `repmatters` (or this module) before jax adds
-`--xla_cpu_use_fusion_emitters=false` to XLA_FLAGS; the flag is ignored on GPU.
+On CPU, XLA's fusion emitters make MJX kinematics of a deep chain ~1000x slower (FACTS §4).
+Importing `repmatters` (or this module) before jax adds `--xla_cpu_use_fusion_emitters=false` to
+XLA_FLAGS, but only for jaxlib < 0.11: newer XLA builds (jaxlib 0.11.2 on the GPU machine,
+2026-12-12) no longer know the flag and abort on unknown XLA flags.
 """
 
+import importlib.metadata
 import os
 import sys
 
 FLAG = "--xla_cpu_use_fusion_emitters=false"
 
 
+def _jaxlib_knows_flag() -> bool:
+  try:
+    version = importlib.metadata.version("jaxlib")
+  except importlib.metadata.PackageNotFoundError:
+    return False
+  try:
+    major, minor = (int(v) for v in version.split(".")[:2])
+  except ValueError:
+    return False
+  return (major, minor) < (0, 11)
+
+
 def set_cpu_flags() -> None:
   flags = os.environ.get("XLA_FLAGS", "")
-  if FLAG not in flags:
-    os.environ["XLA_FLAGS"] = (flags + " " + FLAG).strip()
-  if "jax" in sys.modules and FLAG not in flags:
-    # jax already initialised its backends? then the flag may not take effect.
-    import warnings
+  if FLAG in flags or not _jaxlib_knows_flag():
+    return
+  os.environ["XLA_FLAGS"] = (flags + " " + FLAG).strip()
+  if "jax" in sys.modules:
+    import warnings  # pylint: disable=import-outside-toplevel
     warnings.warn("repmatters imported after jax: set XLA_FLAGS=%s before importing jax" % FLAG)
 
 

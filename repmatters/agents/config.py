@@ -5,7 +5,6 @@ round-trips through JSON for checkpoints and the evaluation binary.
 """
 
 import dataclasses
-import json
 from typing import Any, Dict, Tuple
 
 
@@ -79,22 +78,6 @@ class Config:
 
   def to_dict(self) -> Dict[str, Any]:
     return dataclasses.asdict(self)
-
-  def to_json(self) -> str:
-    return json.dumps(self.to_dict(), indent=2, sort_keys=True)
-
-  @classmethod
-  def from_dict(cls, values: Dict[str, Any]) -> "Config":
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = set(values) - set(fields)
-    if unknown:
-      raise ValueError("unknown config fields: %s" % sorted(unknown))
-    kwargs = {}
-    for name, value in values.items():
-      if isinstance(getattr(cls, name, None), tuple) or isinstance(value, list):
-        value = tuple(value)
-      kwargs[name] = value
-    return cls(**kwargs)
 
 
 def parse_override(config: Config, assignment: str) -> Config:

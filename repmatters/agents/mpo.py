@@ -66,7 +66,10 @@ def e_step_weights(q_values: jax.Array, temperature: jax.Array) -> Tuple[jax.Arr
 
 def weighted_log_likelihood(weights: jax.Array, mean: jax.Array, std: jax.Array,
                             actions: jax.Array) -> jax.Array:
-  """-mean_B sum_N w log pi(a): weights [N, B, K], mean/std [B, K, A], actions [N, B, K, A] -> [K]."""
+  """-mean_B sum_N w log pi(a) per task.
+
+  weights [N, B, K], mean / std [B, K, A], actions [N, B, K, A] -> [K].
+  """
   log_prob = gaussian_log_prob(mean, std, actions)  # [N, B, K]
   return -jnp.mean(jnp.sum(weights * log_prob, axis=0), axis=0)
 

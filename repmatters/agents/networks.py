@@ -69,7 +69,7 @@ class PixelTorso(nn.Module):
 
 
 class ObservationEncoder(nn.Module):
-  """Observation dict -> f32[..., D]: pixel features (if any) and the float vectors, in key order."""
+  """Observation dict -> f32[..., D]: pixel features (if any) and float vectors, in key order."""
   config: Config
 
   @nn.compact
@@ -97,7 +97,8 @@ class MultiTaskPolicy(nn.Module):
     x = nn.Dense(cfg.policy_torso_size)(x)
     x = jnp.tanh(nn.LayerNorm()(x))  # [..., 512]
     h = nn.elu(MultiHeadDense(self.num_tasks, cfg.policy_head_size, shared_input=True)(x))
-    out = MultiHeadDense(self.num_tasks, 2 * self.action_size, shared_input=False)(h)  # [..., K, 2A]
+    out = MultiHeadDense(self.num_tasks, 2 * self.action_size, shared_input=False)(h)
+    # out: [..., K, 2A]
     mean = jnp.tanh(out[..., :self.action_size])
     # softplus(0) maps to init_std, so a fresh policy has std ~ init_std.
     raw_std = out[..., self.action_size:] + _softplus_inverse(cfg.init_std - cfg.min_std)

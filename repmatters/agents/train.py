@@ -13,7 +13,6 @@ logs between chunks (no callbacks inside the jitted code).
 """
 
 import dataclasses
-import functools
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import jax
@@ -104,9 +103,6 @@ class Trainer:
   @property
   def steps_per_chunk(self) -> int:
     return self.steps_per_iteration * self.config.iterations_per_chunk
-
-  def num_chunks(self, total_env_steps: int) -> int:
-    return max(1, -(-total_env_steps // self.steps_per_chunk))
 
 
 def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Trainer:

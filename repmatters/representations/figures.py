@@ -4,7 +4,7 @@ Each figure is a grid with one row per example image (at most `max_rows`):
   beta-VAE: input | reconstruction
   MONet: input | reconstruction | mask of each slot | masked component of each slot
   Transporter: source | target with keypoints | reconstruction
-  colour segmentation: input | one mask per colour range (with its mean as a cross)
+  colour segmentation: input | one mask per colour range
   random projection: input
 Keypoints are drawn as coloured dots, one colour per keypoint index.
 """

@@ -57,6 +57,31 @@ class BatchSource(Protocol):
     ...
 
 
+def rbg_key(rng) -> jax.Array:
+  """A typed 'rbg' PRNG key derived (without hashing) from any key or seed.
+
+  Models draw their initial weights and noise from 'rbg' keys: XLA's
+  RngBitGenerator compiles in about a second on CPU, while threefry under the
+  project's `--xla_cpu_use_fusion_emitters=false` flag takes ~5 s per call
+  (a MONet init: minutes). Accepts None (seed 0), an int seed, a raw uint32
+  key (threefry uint32[2] or rbg uint32[4]) or a typed key.
+  """
+  if rng is None:
+    rng = 0
+  if isinstance(rng, int):
+    data = jnp.asarray([0, rng & 0xFFFFFFFF], jnp.uint32)
+  elif jnp.issubdtype(jnp.asarray(rng).dtype, jax.dtypes.prng_key):
+    if jax.random.key_impl(rng) == jax.random.key_impl(jax.random.key(0, impl="rbg")):
+      return rng
+    data = jax.random.key_data(rng).reshape(-1).astype(jnp.uint32)
+  else:
+    data = jnp.asarray(rng).reshape(-1).astype(jnp.uint32)
+  data = jnp.concatenate([data, data ^ jnp.uint32(0x9E3779B9)])[:4]
+  if data.shape[0] < 4:
+    data = jnp.concatenate([data, jnp.zeros(4 - data.shape[0], jnp.uint32)])
+  return jax.random.wrap_key_data(data, impl="rbg")
+
+
 def to_float(images: jax.Array) -> jax.Array:
   """u8[..., 3] -> f32[..., 3] in [0, 1] (floats pass through unchanged)."""
   if jnp.issubdtype(images.dtype, jnp.integer):
@@ -117,7 +142,7 @@ class Representation:
 
   def init(self, rng: jax.Array, sample_images: jax.Array) -> Params:
     """Parameters for images like `sample_images` (u8[B, H, W, 3]) (jitted)."""
-    return self._init_jit(rng, sample_images)
+    return self._init_jit(rbg_key(rng), sample_images)
 
   def encode(self, params: Params, images: jax.Array) -> jax.Array:
     """u8[B, H, W, 3] -> f32[B, dim] (jitted)."""

@@ -329,12 +329,18 @@ def keypoint_summary(distances: np.ndarray, visible: Optional[np.ndarray] = None
 # ---------------------------------------------------------------- dimension selection
 
 
-def priority_factors(factor_names: Sequence[str],
-                     priority: Sequence[str] = ("green", "yellow")) -> List[int]:
-  """Indices of factors named after each priority object, object by object, in name order."""
-  order = []
+def priority_factors(factor_names: Sequence[str], priority: Sequence[str] = ("green", "yellow"),
+                     axes: Sequence[str] = ("x", "y", "z")) -> List[int]:
+  """Indices of the priority objects' factors, object by object.
+
+  Position factors named "<object>_<axis>" (e.g. green_x, green_y, green_z) when the
+  dataset has them; otherwise every factor whose name contains the object's name.
+  """
+  order: List[int] = []
   for p in priority:
-    order += [i for i, n in enumerate(factor_names) if p in n.lower() and i not in order]
+    exact = [factor_names.index(f"{p}_{a}") for a in axes if f"{p}_{a}" in factor_names]
+    loose = [i for i, n in enumerate(factor_names) if p in n.lower()]
+    order += [i for i in (exact or loose) if i not in order]
   return order
 
 
@@ -342,11 +348,10 @@ def select_dimensions(importance: np.ndarray, factor_names: Sequence[str], k: in
                       priority: Sequence[str] = ("green", "yellow")) -> Tuple[int, ...]:
   """k code dims: round-robin over the priority factors, each taking its most important free dim.
 
-  Factors are those whose name contains 'green' (first, the lift task's cube), then
-  'yellow' (stack / push), in the order of `factor_names` (positions before
-  orientations when the dataset names them so). With k = 2 that is the best dim
-  for the first two green factors; with k = 16, rounds over all green and yellow
-  factors. Falls back to all factors when none matches.
+  The factors (`priority_factors`) are the green cube's position (first: the lift
+  task's cube), then the yellow cube's (stack / push). With k = 2 that is the most
+  important dim for green_x and for green_y; with k = 16, rounds over green and
+  yellow x, y, z. Falls back to all factors when no name matches.
   """
   imp = np.asarray(importance, np.float64)
   if k > imp.shape[0]:

@@ -62,6 +62,18 @@ class AttentionUNet(nn.Module):
     return nn.Conv(1, (1, 1))(y)  # [B, H, W, 1]
 
 
+class AttentionStep(nn.Module):
+  """One step of the recurrent attention: log scope -> (next log scope, log mask)."""
+  num_blocks: int
+  channels: int = 32
+
+  @nn.compact
+  def __call__(self, log_scope, x):  # [B, H, W, 1], [B, H, W, 3]
+    logits = AttentionUNet(self.num_blocks, self.channels, name="unet")(
+        jnp.concatenate([x, log_scope], axis=-1))
+    return log_scope + jax.nn.log_sigmoid(-logits), log_scope + jax.nn.log_sigmoid(logits)
+
+
 class ComponentVAE(nn.Module):
   """(image, log mask) -> posterior; z -> (RGB means, mask logit) by broadcast decoding."""
   latent: int = 16
@@ -110,20 +122,18 @@ class MONet(nn.Module):
   dec_filters: Sequence[int] = (32, 32, 32, 32)
 
   def setup(self):
-    self.attention = AttentionUNet(self.unet_blocks, self.unet_channels)
+    # One U-Net applied K-1 times: scanned, so it is compiled once.
+    self.attention = nn.scan(AttentionStep, variable_broadcast="params",
+                             split_rngs={"params": False}, in_axes=nn.broadcast,
+                             length=self.num_slots - 1)(self.unet_blocks, self.unet_channels)
     self.vae_bg = ComponentVAE(self.latent, self.enc_filters, 256, self.dec_filters)
     self.vae_fg = ComponentVAE(self.latent, self.enc_filters, 256, self.dec_filters)
 
   def masks(self, x):
     """x: f32[B, H, W, 3] -> log masks f32[B, K, H, W, 1] (unclamped)."""
-    log_scope = jnp.zeros(x.shape[:3] + (1,), x.dtype)
-    log_masks = []
-    for _ in range(self.num_slots - 1):
-      logits = self.attention(jnp.concatenate([x, log_scope], axis=-1))
-      log_masks.append(log_scope + jax.nn.log_sigmoid(logits))
-      log_scope = log_scope + jax.nn.log_sigmoid(-logits)
-    log_masks.append(log_scope)
-    return jnp.stack(log_masks, axis=1)
+    log_scope, log_masks = self.attention(jnp.zeros(x.shape[:3] + (1,), x.dtype), x)
+    # log_masks: [K-1, B, H, W, 1]; the last slot takes the remaining scope.
+    return jnp.concatenate([jnp.moveaxis(log_masks, 0, 1), log_scope[:, None]], axis=1)
 
   def _vae_inputs(self, x, log_masks):
     """-> background input [B, H, W, 4], foreground inputs [B*(K-1), H, W, 4]."""

@@ -20,8 +20,8 @@ DIMS = {"small": 2, "medium": 16, "full": 32}
 def projection_matrix(seed: int, input_size: int, dim: int) -> jax.Array:
   """f32[input_size, dim] truncated normal, std 1/sqrt(input_size) before truncation."""
   std = 1.0 / jnp.sqrt(jnp.float32(input_size))
-  return std * jax.random.truncated_normal(jax.random.PRNGKey(seed), -2.0, 2.0,
-                                           (input_size, dim), jnp.float32)
+  key = interface.rbg_key(seed)  # fast to compile on CPU (see interface.rbg_key)
+  return std * jax.random.truncated_normal(key, -2.0, 2.0, (input_size, dim), jnp.float32)
 
 
 def make(size: str = "full", image_size: int = 128, dim: int = None,

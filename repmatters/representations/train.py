@@ -25,15 +25,16 @@ class TrainState:
   step: jax.Array  # i32[]
   params: Any
   opt_state: Any
-  rng: jax.Array  # u32[2]
+  rng: jax.Array  # u32[4]: raw data of an 'rbg' key (interface.rbg_key)
 
 
 def create_train_state(rep: interface.Representation, rng: jax.Array,
                        sample_batch: Mapping[str, Any]) -> TrainState:
-  init_rng, rng = jax.random.split(rng)
+  init_rng, rng = jax.random.split(interface.rbg_key(rng))
   params = rep.init(init_rng, jnp.asarray(interface.batch_images(sample_batch)))
   opt_state = rep.optimizer().init(params)
-  return TrainState(step=jnp.zeros((), jnp.int32), params=params, opt_state=opt_state, rng=rng)
+  return TrainState(step=jnp.zeros((), jnp.int32), params=params, opt_state=opt_state,
+                    rng=jax.random.key_data(rng))
 
 
 def global_norm(tree) -> jax.Array:
@@ -45,13 +46,14 @@ def make_train_step(rep: interface.Representation):
   optimizer = rep.optimizer()
 
   def step_fn(state: TrainState, batch) -> Tuple[TrainState, Dict[str, jax.Array]]:
-    rng, loss_rng = jax.random.split(state.rng)
+    rng, loss_rng = jax.random.split(jax.random.wrap_key_data(state.rng, impl="rbg"))
     (loss, metrics), grads = jax.value_and_grad(rep.loss, has_aux=True)(
         state.params, batch, loss_rng)
     updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
     metrics = dict(metrics, loss=loss, grad_norm=global_norm(grads))
-    return state.replace(step=state.step + 1, params=params, opt_state=opt_state, rng=rng), metrics
+    return state.replace(step=state.step + 1, params=params, opt_state=opt_state,
+                         rng=jax.random.key_data(rng)), metrics
 
   return jax.jit(step_fn, donate_argnums=(0,))
 

@@ -6,8 +6,6 @@ import os
 import subprocess
 import sys
 
-import pytest
-
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TINY = ["--task=point_mass", "--num_envs=8", "--scheduler=sacq_improved", "--progress=false",
         "--override=policy_torso_size=16", "--override=policy_head_size=16",

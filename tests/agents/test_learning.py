@@ -22,15 +22,18 @@ def test_point_mass_returns_increase():
   evaluate = lambda s: np.diag(np.asarray(trainer.evaluate(
       s.learner.policy_params, s.learner.normalizer, jax.random.PRNGKey(7))["returns"]))
   before = evaluate(state)  # return of each task under its own greedy policy
-  for _ in range(4):
-    state, metrics = trainer.chunk(state)
+  summaries = []
+  state = train_lib.train(trainer, None, total_env_steps=4 * trainer.steps_per_chunk,
+                          on_chunk=lambda s, summary: summaries.append(summary), state=state)
   after = evaluate(state)
   assert int(state.learner.num_updates) > 700
-  assert np.all(np.isfinite(np.asarray(metrics["critic_loss_total"])))
+  assert [s["env_steps"] for s in summaries] == [(i + 1) * trainer.steps_per_chunk
+                                                 for i in range(4)]
+  assert all(np.isfinite(s["learner/critic_loss_total"]) for s in summaries[1:])
   near, right = trainer.task_names.index("near"), trainer.task_names.index("right")
   # 'near' (go to the random target) and 'right' (go to x = 1): 40-step returns.
   assert after[near] > before[near] + 4.0, (before, after)
   assert after[right] > before[right] + 5.0, (before, after)
   # The KL constraints held: the mean KL stays within a small multiple of its bound.
-  kl = np.asarray(metrics["kl_mean"])[-5:]
-  assert np.all(kl < 5 * CONFIG.epsilon_mean), kl
+  for name in trainer.task_names:
+    assert summaries[-1]["learner/kl_mean/%s" % name] < 5 * CONFIG.epsilon_mean

@@ -5,7 +5,6 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from repmatters.agents.config import Config
 from repmatters.agents.networks import (MultiHeadDense, MultiTaskCritic, MultiTaskPolicy,

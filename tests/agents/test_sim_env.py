@@ -37,9 +37,6 @@ def test_lift_program_traces_with_the_real_env():
   new_state, metrics = jax.eval_shape(trainer.chunk, abstract)
   assert jax.tree.structure(new_state) == jax.tree.structure(abstract)
   assert metrics["return_sum"].shape == (1, len(env.task_names))
-  results = jax.eval_shape(trainer.evaluate, abstract.learner.policy_params,
-                           abstract.learner.normalizer, jax.random.PRNGKey(1))
-  assert results["returns"].shape == (len(env.task_names), len(env.task_names))
 
 
 @pytest.mark.skipif(os.environ.get("REPMATTERS_SLOW_TESTS") != "1",

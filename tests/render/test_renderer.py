@@ -52,9 +52,13 @@ def test_api_shapes_vmap_and_poses():
 
 def test_backend_choice():
   model = testing.test_model()
-  assert isinstance(render.make_renderer(model, ("top",), 8, 8, backend="auto", num_worlds=4),
-                    render.JaxRenderer)  # no GPU here
-  assert not render.warp_available()
+  # without num_worlds auto is always jax; with it, warp only where a GPU is
+  assert isinstance(render.make_renderer(model, ("top",), 8, 8, backend="auto"),
+                    render.JaxRenderer)
+  if jax.default_backend() == "cpu":
+    assert not render.warp_available()
+    assert isinstance(render.make_renderer(model, ("top",), 8, 8, backend="auto", num_worlds=4),
+                      render.JaxRenderer)
   with pytest.raises(ValueError):
     render.make_renderer(model, ("top",), 8, 8, backend="opengl")
   with pytest.raises(ValueError):

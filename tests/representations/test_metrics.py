@@ -134,3 +134,8 @@ def test_select_dimensions_prefers_green_then_yellow():
   assert M.priority_factors(names) == [1, 2, 3, 4]
   with pytest.raises(ValueError):
     M.select_dimensions(imp, names, 7)
+  # With position factors named <cube>_<axis>, orientations and other cubes are skipped.
+  data_names = ["green_x", "green_y", "green_z", "yellow_x", "yellow_y", "yellow_z",
+                "green_qw", "blue_x", "tcp_x"]
+  assert M.priority_factors(data_names) == [0, 1, 2, 3, 4, 5]
+  assert M.priority_factors(["a_green_thing", "b", "yellowness"]) == [0, 2]

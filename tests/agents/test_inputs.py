@@ -1,0 +1,77 @@
+"""Observation pipelines (state, pixels, frozen embedding) and representation task rewards."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from repmatters.agents import experiment
+from repmatters.agents import train as train_lib
+from repmatters.agents.config import Config
+from repmatters.agents.inputs import (RepresentationNotReady, feature_control_tasks,
+                                      make_inputs)
+from repmatters.agents.point_mass import PointMass
+
+TINY = Config(policy_torso_size=8, policy_head_size=8, critic_torso_size=8, critic_head_size=8,
+              conv_channels=(4, 4, 4), num_envs=2, unroll_length=2, updates_per_iteration=1,
+              iterations_per_chunk=1, batch_size=2, num_samples=2, replay_capacity=64,
+              min_replay_steps=18, switch_every=4)
+
+
+def _trace(config, env, inputs=None):
+  trainer = train_lib.make_train(config, env, inputs)
+  abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+  new_state, _ = jax.eval_shape(trainer.chunk, abstract)
+  assert jax.tree.structure(new_state) == jax.tree.structure(abstract)
+  return abstract
+
+
+def test_pixel_inputs_store_uint8_images_and_proprio():
+  abstract = _trace(TINY.replace(inputs="pixels"), PointMass(episode_length=8, image_size=16))
+  images = abstract.replay.data["obs"]["images"]
+  assert images.dtype == jnp.uint8 and images.shape[1:] == (2, 1, 16, 16, 3)
+  assert set(abstract.replay.data["obs"]) == {"images", "proprio"}
+  # Images are not normalised, proprioception is.
+  assert set(abstract.learner.normalizer.mean) == {"proprio"}
+  with pytest.raises(ValueError, match="cameras"):
+    _trace(TINY.replace(inputs="pixels"), PointMass(episode_length=8))
+
+
+def test_embedding_inputs_run_the_frozen_embed_at_acting_time():
+  projection = jax.random.normal(jax.random.PRNGKey(0), (16 * 16 * 3, 6)) / 30.0
+  embed = lambda obs: jnp.tanh(obs["images"].reshape(-1).astype(jnp.float32) @ projection)
+  env = PointMass(episode_length=8, image_size=16)
+  config = TINY.replace(inputs="embedding")
+  abstract = _trace(config, env, make_inputs(config, env, embed=embed))
+  assert set(abstract.replay.data["obs"]) == {"embedding", "proprio"}
+  assert abstract.replay.data["obs"]["embedding"].shape[-1] == 6
+  with pytest.raises(ValueError, match="embed"):
+    make_inputs(config, env)
+
+
+def test_feature_control_rewards_by_hand():
+  env = PointMass(episode_length=8)
+  z_of_state = lambda obs: obs["features"][:3]  # pretend the first 3 features are z
+  tasks = feature_control_tasks(env, z_of_state, z_min=[-1.0, 0.0, 2.0], z_max=[1.0, 0.0, 4.0])
+  # The constant dimension 1 gives no task; the main task comes first.
+  assert tasks.names == ("reach", "z0_max", "z0_min", "z2_max", "z2_min")
+  assert tasks.main_task == 0
+  state = env.reset(jax.random.PRNGKey(0))
+  state = state.replace(obs={"features": jnp.array([0.5, 7.0, 5.0, 0.0])},
+                        rewards=jnp.array([0.1, 0.2, 1.0]))
+  r = np.asarray(tasks.rewards(state))
+  # z0 = 0.5 in [-1, 1]: max 1 - 0.5 / 2, min 1 - 1.5 / 2; z2 = 5 clipped to 4: max 1, min 0.
+  np.testing.assert_allclose(r, [1.0, 0.75, 0.25, 1.0, 0.0], rtol=1e-6)
+  abstract = _trace(TINY, env, make_inputs(TINY, env, tasks=tasks))
+  assert abstract.replay.data["rewards"].shape[-1] == 5
+
+
+def test_representation_names_give_a_clear_error_until_the_package_is_ready(tmp_path):
+  spec = experiment.Spec(task="point_mass", inputs="monet", representation_dir=str(tmp_path))
+  # An empty directory has nothing to load, whether or not the package has landed yet.
+  with pytest.raises((RepresentationNotReady, OSError, ValueError)) as error:
+    experiment.build(spec)
+  if isinstance(error.value, RepresentationNotReady):
+    assert "repmatters.representations" in str(error.value)
+  with pytest.raises(ValueError, match="representation_dir"):
+    experiment.build(experiment.Spec(task="point_mass", inputs="monet"))
