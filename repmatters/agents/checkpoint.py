@@ -7,7 +7,9 @@ A checkpoint step holds three items:
   restarts empty on resume and the learner waits for `min_replay_steps` again);
 - 'policy': {'policy_params', 'normalizer'}, enough for evaluation;
 - 'meta': JSON (config, task names, env steps, wall-clock...).
-Typed PRNG key arrays are stored as their key data and rebuilt on restore.
+Typed PRNG key arrays are stored as their key data and rebuilt on restore. Zero-size arrays (e.g.
+`data.act` of a model without activations; orbax 0.12.4 refuses to save them) are stored as a
+one-element placeholder and rebuilt as zeros of their shape.
 """
 
 import os
@@ -15,6 +17,7 @@ from typing import Any, Dict, Optional, Tuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import orbax.checkpoint as ocp
 
 from repmatters.agents import replay as replay_lib
@@ -24,8 +27,19 @@ def _is_key(x) -> bool:
   return hasattr(x, "dtype") and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
 
 
+def _is_empty(x) -> bool:
+  return hasattr(x, "shape") and not _is_key(x) and int(np.prod(x.shape)) == 0
+
+
 def _to_saveable(tree: Any) -> Any:
-  return jax.tree.map(lambda x: jax.random.key_data(x) if _is_key(x) else x, tree)
+  def saveable(x):
+    if _is_key(x):
+      return jax.random.key_data(x)
+    if _is_empty(x):
+      return jnp.zeros((1,), x.dtype)
+    return x
+
+  return jax.tree.map(saveable, tree)
 
 
 def _abstract_saveable(tree: Any) -> Any:
@@ -35,7 +49,8 @@ def _abstract_saveable(tree: Any) -> Any:
   def abstract(x):
     if _is_key(x):
       x = jax.eval_shape(jax.random.key_data, x)
-    return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding)
+    shape = (1,) if _is_empty(x) else x.shape
+    return jax.ShapeDtypeStruct(shape, x.dtype, sharding=sharding)
 
   return jax.tree.map(abstract, tree)
 
@@ -44,6 +59,8 @@ def _from_saveable(stored: Any, like: Any) -> Any:
   def restore(x, ref):
     if _is_key(ref):
       return jax.random.wrap_key_data(x, impl=jax.random.key_impl(ref))
+    if _is_empty(ref):
+      return jnp.zeros(ref.shape, ref.dtype)
     return x
 
   return jax.tree.map(restore, stored, like)

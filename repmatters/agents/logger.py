@@ -26,8 +26,12 @@ class TrainLogger:
       self._csv_file.flush()
     self._tb = None
     if tensorboard:
-      from tensorboardX import SummaryWriter  # pylint: disable=g-import-not-at-top
-      self._tb = SummaryWriter(os.path.join(workdir, "tb"))
+      try:
+        from tensorboardX import SummaryWriter  # pylint: disable=g-import-not-at-top
+      except ImportError:
+        print("tensorboardX is not installed: no TensorBoard scalars (episodes.csv still written)")
+      else:
+        self._tb = SummaryWriter(os.path.join(workdir, "tb"))
 
   def write(self, summary: Dict[str, float], wall_clock_s: float,
             extra: Optional[Dict[str, float]] = None) -> None:

@@ -47,13 +47,7 @@ class TrainState:
   iterations: jax.Array  # int32[]
 
 
-def tree_select(mask: jax.Array, on_true: Any, on_false: Any) -> Any:
-  """Per-env select between two trees whose leaves have a leading axis N; mask bool[N]."""
-
-  def select(a, b):
-    return jnp.where(jnp.reshape(mask, mask.shape + (1,) * (a.ndim - 1)), a, b)
-
-  return jax.tree.map(select, on_true, on_false)
+from repmatters.sim.wrappers import tree_select  # noqa: E402  (per-env select)
 
 
 def env_episode_length(env, default: int) -> int:

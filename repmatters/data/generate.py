@@ -163,7 +163,6 @@ def programs(impl: str, num_envs: int, chunk: int, check_cameras: Tuple[str, ...
   del num_envs  # part of the cache key: one compiled program per batch size
   env = sim.make_env("lift", impl=impl)
   view = states.SceneView(check_cameras, check_size, check_size)
-  sqrt = jnp.sqrt
 
   def episode_keys(seed, ids):
     base = jax.random.PRNGKey(seed)
@@ -207,7 +206,7 @@ def programs(impl: str, num_envs: int, chunk: int, check_cameras: Tuple[str, ...
     action = jnp.where(dropping, action.at[4].set(-1.0), action)
     action = action + plan["noise"] * jax.random.normal(k_noise, (5,))
     # random: smoothed (AR(1)) random actions.
-    rand = plan["rho"] * ctl["rand"] + sqrt(1.0 - plan["rho"] ** 2) * jax.random.normal(
+    rand = plan["rho"] * ctl["rand"] + jnp.sqrt(1.0 - plan["rho"] ** 2) * jax.random.normal(
         k_rand, (5,))
     is_random = mode == RANDOM
     action = jnp.clip(jnp.where(is_random, plan["scale"] * rand, action), -1.0, 1.0)

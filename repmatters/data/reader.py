@@ -163,7 +163,6 @@ class FrameSource:
       raise ValueError("split %r of %s has no valid step" % (split, dataset.directory))
     self._order = np.zeros(0, np.int64)
     self._pos = 0
-    self.epoch = -1
     self._next = None
 
   def _indices(self, n: int) -> np.ndarray:
@@ -173,7 +172,6 @@ class FrameSource:
       if self._pos >= len(self._order):
         self._order = self._rng.permutation(self._valid)
         self._pos = 0
-        self.epoch += 1
       take = self._order[self._pos:self._pos + n]
       self._pos += len(take)
       n -= len(take)

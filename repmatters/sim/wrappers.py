@@ -9,9 +9,16 @@ from repmatters.sim.types import State
 
 
 def tree_select(mask: jax.Array, on_true: Any, on_false: Any) -> Any:
-  """Per-env select: mask bool[N]; leaves of both trees have a leading axis N."""
+  """Per-env select: mask bool[N] picks `on_true` where set, leaf by leaf.
+
+  Leaves without a leading env axis of size N (MJX-Warp Data keeps some buffers shared by all
+  worlds, e.g. its contact arrays) are taken from `on_false`: they are scratch space that the next
+  physics step recomputes.
+  """
 
   def sel(a, b):
+    if a.ndim == 0 or a.shape[0] != mask.shape[0]:
+      return b
     m = jnp.reshape(mask, mask.shape + (1,) * (a.ndim - mask.ndim))
     return jnp.where(m, a, b)
 

@@ -72,3 +72,19 @@ def test_typed_prng_keys_round_trip(tmp_path):
   assert jax.dtypes.issubdtype(restored.key.dtype, jax.dtypes.prng_key)
   np.testing.assert_array_equal(jax.random.key_data(restored.key), jax.random.key_data(tree.key))
   np.testing.assert_array_equal(restored.value, tree.value)
+
+
+def test_zero_size_leaves_and_keys_round_trip(tmp_path):
+  """MJX data has zero-size fields (e.g. `act` without activations): they must round-trip."""
+  from repmatters.agents.checkpoint import Checkpointer  # pylint: disable=import-outside-toplevel
+  tree = {"act": jnp.zeros((4, 0)), "qpos": jnp.arange(6.0).reshape(2, 3),
+          "key": jax.random.key(3), "count": jnp.int32(7)}
+  ckpt = Checkpointer(str(tmp_path / "ckpt"))
+  ckpt.save(1, tree, {"note": "zero-size"})
+  restored, meta = ckpt.restore(tree)
+  assert restored["act"].shape == (4, 0)
+  np.testing.assert_array_equal(restored["qpos"], tree["qpos"])
+  np.testing.assert_array_equal(jax.random.key_data(restored["key"]),
+                                jax.random.key_data(tree["key"]))
+  assert int(restored["count"]) == 7 and meta["note"] == "zero-size"
+  ckpt.close()
