@@ -15,7 +15,6 @@ import os
 from typing import Any, Dict, Iterator, Optional, Sequence, Tuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from repmatters.data import shards
@@ -111,7 +110,7 @@ class Dataset:
 
 @functools.lru_cache(maxsize=16)
 def render_fn(cameras: Tuple[str, ...], height: int, width: int, shadows: bool = False):
-  """Jitted f(qpos f32[B, nq], cam int32[B]) -> frame dict of `states.SceneView.frame` ([B, ...])."""
+  """Jitted f(qpos f32[B, nq], cam int32[B]) -> `states.SceneView.frame` dict, batched."""
   view = states.SceneView(states.camera_slots(cameras), height, width, shadows)
   return jax.jit(jax.vmap(view.frame))
 

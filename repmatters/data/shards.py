@@ -51,7 +51,7 @@ EPISODE_FIELDS: Dict[str, tuple] = {
     "ep_noise": ("float32", ()),      # Gaussian action-noise std of the episode
     "ep_valid": ("int32", ()),        # leading steps with finite physics (T unless NaN)
 }
-CHECK_FIELD = "check_rgb"             # optional u8[E * T, C, h, w, 3] frames rendered while generating
+CHECK_FIELD = "check_rgb"             # optional u8[E * T, C, h, w, 3], rendered while generating
 
 
 class CorruptShardError(ValueError):
@@ -145,7 +145,8 @@ def load_shard(directory: str, record: Mapping[str, Any], fields: Optional[Itera
 def read_manifest(directory: str) -> Dict[str, Any]:
   path = os.path.join(directory, MANIFEST)
   if not os.path.exists(path):
-    raise FileNotFoundError("%s: no %s (not a repmatters dataset directory)" % (directory, MANIFEST))
+    raise FileNotFoundError("%s: no %s (not a repmatters dataset directory)"
+                            % (directory, MANIFEST))
   with open(path) as f:
     try:
       m = json.load(f)

@@ -18,7 +18,7 @@ from mujoco import mjx
 
 from repmatters import render
 from repmatters import sim
-from repmatters.sim import env as env_lib
+from repmatters.sim.env import _mat_to_quat  # pylint: disable=protected-access
 from repmatters.sim import rewards as rewards_lib
 from repmatters.sim import scene
 
@@ -77,9 +77,7 @@ class SceneView:
     self.height, self.width = int(height), int(width)
     self.renderer = None
     if self.cameras:
-      unknown = [c for c in self.cameras if c not in scene.CAMERA_NAMES]
-      if unknown:
-        raise ValueError("unknown cameras %s: choose from %s" % (unknown, scene.CAMERA_NAMES))
+      camera_slots(self.cameras)
       self.renderer = render.make_renderer(self.mj_model, cameras=self.cameras, height=height,
                                            width=width, shadows=shadows, backend="jax")
       self.cam_ids = np.array([self.ids.camera[c] for c in self.cameras], np.int32)
@@ -102,7 +100,7 @@ class SceneView:
         "cube_pos": d.xpos[ids.cube_body],                            # [3, 3]
         "cube_quat": quat,
         "tcp_pos": d.site_xpos[ids.pinch_site],                       # [3]
-        "tcp_quat": env_lib._mat_to_quat(d.site_xmat[ids.pinch_site].reshape(3, 3)),  # pylint: disable=protected-access
+        "tcp_quat": _mat_to_quat(d.site_xmat[ids.pinch_site].reshape(3, 3)),
         "gripper": 2.0 * (scene.FINGER_STROKE - closure),             # [] metres, 0.085 open
     }
 

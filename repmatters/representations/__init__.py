@@ -60,5 +60,44 @@ def make(name: str, size: str = "full", image_size: int = 128, **overrides) -> R
   return random_projection.make(size, image_size=image_size, **overrides)
 
 
-__all__ = ["make", "canonical_name", "NAMES", "ALIASES", "DISENTANGLED", "SIZES",
+_SIZE_BY_DIM = {0: "full", 2: "small", 16: "medium"}
+
+
+def size_name(size) -> str:
+  """'small' | 'medium' | 'full', also from the paper's embedding sizes 2 / 16 (0 or None: full)."""
+  if size is None:
+    return "full"
+  if isinstance(size, int):
+    if size not in _SIZE_BY_DIM:
+      raise ValueError("representation size %d: use 2 (small), 16 (medium) or 0 (full)" % size)
+    return _SIZE_BY_DIM[size]
+  return interface.check_size(str(size))
+
+
+def load(name: str, directory: str = "", size="full", image_size: int = 64):
+  """(rep, params) of a frozen representation, as the agent consumes it.
+
+  Trained models (VAEs, MONet, Transporter) come from the checkpoint that
+  `experiments/train_representation.py` wrote in `directory` (small / medium dim selection
+  applied). The untrained ones (colour segmentation, random projection) need no directory.
+  """
+  import numpy as np  # pylint: disable=import-outside-toplevel
+  name = canonical_name(name)
+  size = size_name(size)
+  probe = make(name, size="full", image_size=image_size)
+  if not probe.trainable and not directory:
+    rep = make(name, size=size, image_size=image_size)
+    sample = np.zeros((1, image_size, image_size, 3), np.uint8)
+    return rep, rep.init(interface.rbg_key(0), sample)
+  if not directory:
+    raise ValueError("representation %r is trained: pass the directory of its checkpoint "
+                     "(experiments/train_representation.py --workdir)" % name)
+  from repmatters.representations import train  # pylint: disable=import-outside-toplevel
+  rep, params = train.load_representation(directory, size)
+  if canonical_name(rep.name) != name:
+    raise ValueError("checkpoint in %s holds %r, not %r" % (directory, rep.name, name))
+  return rep, params
+
+
+__all__ = ["make", "load", "size_name", "canonical_name", "NAMES", "ALIASES", "DISENTANGLED", "SIZES",
            "Representation", "BatchSource"]

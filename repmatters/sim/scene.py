@@ -64,7 +64,7 @@ TICKS_MAX = 255.0
 # Basket and cubes (FACTS §3).
 BASKET_CENTER = np.array([0.6, 0.0, 0.0498], np.float32)
 BASKET_HALF = 0.1                # 20 x 20 cm inside
-BASKET_WALL_HEIGHT = 0.08
+BASKET_WALL_HEIGHT = 0.035   # low rim: cubes (5 cm) stay visible from the cameras
 CUBE_HALF = 0.025
 CUBE_MASS = 0.1
 CUBE_NAMES = ("green", "yellow", "blue")
@@ -188,7 +188,7 @@ def scene_xml(timestep: float = 0.005, iterations: int = 5, ls_iterations: int =
   <visual><headlight ambient="0.3 0.3 0.3" diffuse="0.4 0.4 0.4"/><global offwidth="640" offheight="480"/></visual>
   <asset>
     <material name="table_mat" rgba="0.55 0.5 0.45 1"/>
-    <material name="basket_mat" rgba="0.78 0.78 0.8 1"/>
+    <material name="basket_mat" rgba="0.55 0.56 0.6 1"/>
     <material name="arm_mat" rgba="0.75 0.12 0.1 1"/>
     <material name="grip_mat" rgba="0.2 0.2 0.22 1"/>
   </asset>

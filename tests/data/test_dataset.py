@@ -51,9 +51,10 @@ def _binary(out_dir, json_out, *extra):
     spec.loader.exec_module(_binary._mod)
   argv = ["generate_dataset", "--out_dir=%s" % out_dir, "--num_episodes=4", "--num_envs=2",
           "--episode_length=%d" % T, "--shard_episodes=2", "--seed=0", "--noise=0.1",
-          "--random_fraction=0.25", "--impl=jax", "--chunk=10", "--check_cameras=%s" % ",".join(CAMS),
-          "--check_size=%d" % SIZE, "--image_size=%d" % SIZE, "--preview_frames=2",
-          "--progress=false", "--json_out=%s" % json_out] + list(extra)
+          "--random_fraction=0.25", "--impl=jax", "--chunk=10",
+          "--check_cameras=%s" % ",".join(CAMS), "--check_size=%d" % SIZE,
+          "--image_size=%d" % SIZE, "--preview_frames=2", "--progress=false",
+          "--json_out=%s" % json_out] + list(extra)
   flags.FLAGS.unparse_flags()
   flags.FLAGS(argv)
   _binary._mod.main([])

@@ -1,0 +1,187 @@
+"""Learning curves of a sweep in the layout of the paper's figures (PNG + PDF).
+
+  python experiments/plot.py --root=runs/sweeps --sweep=inputs --out=docs/figures/inputs
+
+Reads <root>/<sweep>/<run>/seed_*/episodes.csv; per run draws the median over seeds of
+`--metric` (success of the main task at the end of training episodes) against env steps, with
+the inter-quartile range shaded. Panels follow the sweep's Layout (e.g. inputs: task columns,
+full / medium / small rows; baselines in every panel). Also writes <out>.json with, per run, the
+seeds found, the final value and the mean over learning (median and quartiles over seeds).
+"""
+
+import csv
+import glob
+import json
+import os
+import sys
+from typing import Dict, List, Optional, Tuple
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  pylint: disable=wrong-import-position
+import numpy as np  # noqa: E402  pylint: disable=wrong-import-position
+from absl import app, flags  # noqa: E402  pylint: disable=wrong-import-position
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if HERE not in sys.path:
+  sys.path.insert(0, HERE)
+import sweeps  # noqa: E402  pylint: disable=wrong-import-position
+
+FLAGS = flags.FLAGS
+
+
+def read_curve(path: str, metric: str) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+  """(env_steps, metric) of one episodes.csv, sorted by env steps; None if empty."""
+  with open(path) as f:
+    rows = list(csv.DictReader(f))
+  rows = [r for r in rows if r.get(metric) not in (None, "")]
+  if not rows:
+    return None
+  x = np.array([float(r["env_steps"]) for r in rows])
+  y = np.array([float(r[metric]) for r in rows])
+  order = np.argsort(x, kind="stable")
+  return x[order], y[order]
+
+
+def seed_stats(curves: List[Tuple[np.ndarray, np.ndarray]], points: int) -> Dict[str, np.ndarray]:
+  """Median and quartiles over seeds on a common grid (the env steps all seeds reached)."""
+  lo = max(c[0][0] for c in curves)
+  hi = min(c[0][-1] for c in curves)
+  grid = np.linspace(lo, hi, points) if hi > lo else np.array([hi])
+  ys = np.stack([np.interp(grid, x, y) for x, y in curves])
+  q25, median, q75 = np.percentile(ys, [25, 50, 75], axis=0)
+  means = ys.mean(axis=1)
+  return {"x": grid, "median": median, "q25": q25, "q75": q75, "per_seed_mean": means,
+          "per_seed_final": ys[:, -1]}
+
+
+def load_sweep(root: str, sweep: sweeps.Sweep, runs, metric: str, points: int):
+  """run name -> (run, seeds, stats) for the runs with at least one non-empty episodes.csv."""
+  out = {}
+  for run in runs:
+    curves, seeds = [], []
+    pattern = os.path.join(root, sweep.name, run.name, "seed_*", "episodes.csv")
+    for path in sorted(glob.glob(pattern)):
+      curve = read_curve(path, metric)
+      if curve is not None:
+        curves.append(curve)
+        seeds.append(os.path.basename(os.path.dirname(path)))
+    if curves:
+      out[run.name] = (run, seeds, seed_stats(curves, points))
+  return out
+
+
+def _values(runs, key: Optional[str], given) -> List[Optional[str]]:
+  if key is None:
+    return [None]
+  if given:
+    return list(given)
+  return sorted({r.tag.get(key) for r in runs} - {None})
+
+
+def _in_panel(run, key, value) -> bool:
+  return key is None or run.tag.get(key) in (value, None)
+
+
+def plot(data, sweep: sweeps.Sweep, out: str, metric: str) -> List[str]:
+  """Draws the figure; returns the written paths."""
+  layout = sweep.layout
+  runs = [d[0] for d in data.values()]
+  cols = _values(runs, layout.cols, layout.col_values)
+  rows = _values(runs, layout.rows, layout.row_values)
+  lines = sorted({r.tag.get(layout.line) for r in runs}, key=str)
+  colours = {v: plt.get_cmap("tab10")(i % 10) for i, v in enumerate(lines)}
+  ncols = len(cols) + (1 if layout.aggregate else 0)
+  fig, axes = plt.subplots(len(rows), ncols, figsize=(3.6 * ncols, 2.8 * len(rows)),
+                           squeeze=False, sharey=True)
+  for i, row in enumerate(rows):
+    for j, col in enumerate(cols):
+      ax = axes[i][j]
+      for run, seeds, stats in data.values():
+        if not (_in_panel(run, layout.rows, row) and _in_panel(run, layout.cols, col)):
+          continue
+        label = run.tag.get(layout.line)
+        c = colours[label]
+        ax.plot(stats["x"], stats["median"], color=c, label="%s (%d)" % (label, len(seeds)))
+        ax.fill_between(stats["x"], stats["q25"], stats["q75"], color=c, alpha=0.2, lw=0)
+      title = " / ".join(str(v) for v in (col, row) if v is not None)
+      ax.set_title(title, fontsize=9)
+      ax.grid(alpha=0.3)
+      if i == len(rows) - 1:
+        ax.set_xlabel("env steps")
+      if j == 0:
+        ax.set_ylabel(metric)
+      if ax.lines:
+        ax.legend(fontsize=6, loc="upper left")
+    if layout.aggregate:
+      _aggregate(axes[i][-1], data, layout, cols, lines, colours, metric)
+  fig.suptitle("%s (median, IQR over seeds; legend: seeds)" % (layout.title or sweep.name),
+               fontsize=10)
+  fig.tight_layout()
+  os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+  paths = [out + ".png", out + ".pdf"]
+  for path in paths:
+    fig.savefig(path, dpi=130)
+  plt.close(fig)
+  return paths
+
+
+def _aggregate(ax, data, layout, cols, lines, colours, metric) -> None:
+  """Grouped bars: mean of the metric over learning, median and IQR over seeds."""
+  width = 0.8 / max(len(lines), 1)
+  for k, line in enumerate(lines):
+    for j, col in enumerate(cols):
+      for run, _, stats in data.values():
+        if run.tag.get(layout.line) == line and _in_panel(run, layout.cols, col):
+          q25, med, q75 = np.percentile(stats["per_seed_mean"], [25, 50, 75])
+          ax.bar(j + k * width, med, width, color=colours[line],
+                 yerr=[[med - q25], [q75 - med]], label=line if j == 0 else None)
+  ax.set_xticks([j + 0.4 - width / 2 for j in range(len(cols))])
+  ax.set_xticklabels([str(c) for c in cols])
+  ax.set_xlabel(layout.cols)
+  ax.set_title("mean %s over learning" % metric, fontsize=9)
+  ax.legend(fontsize=6)
+
+
+def summary(data) -> Dict[str, Dict]:
+  out = {}
+  for name, (_, seeds, stats) in data.items():
+    q = lambda v: dict(zip(("q25", "median", "q75"), np.percentile(v, [25, 50, 75]).tolist()))
+    out[name] = {"seeds": seeds, "env_steps_common": float(stats["x"][-1]),
+                 "final": q(stats["per_seed_final"]), "mean_over_learning": q(stats["per_seed_mean"])}
+  return out
+
+
+def main(argv):
+  del argv
+  if not FLAGS.sweep:
+    raise app.UsageError("--sweep is required")
+  try:
+    sweep, runs = sweeps.resolve(FLAGS.sweep)
+  except ValueError as e:
+    raise app.UsageError(str(e)) from e
+  out = FLAGS.out or os.path.join("docs", "figures", sweep.name)
+  data = load_sweep(FLAGS.root, sweep, runs, FLAGS.metric, FLAGS.points)
+  if not data:
+    print("nothing to plot: no episodes.csv with a %r column under %s for sweep %s" %
+          (FLAGS.metric, os.path.join(FLAGS.root, sweep.name), FLAGS.sweep))
+    return 1
+  paths = plot(data, sweep, out, FLAGS.metric)
+  with open(out + ".json", "w") as f:
+    json.dump(summary(data), f, indent=1, sort_keys=True)
+  print("plotted %d runs: %s" % (len(data), ", ".join(paths + [out + ".json"])))
+  return 0
+
+
+def define_flags() -> None:
+  """The binary's flags (defined only when run, so tests can import this module)."""
+  flags.DEFINE_string("root", "runs/sweeps", "root of the sweeps' workdirs")
+  flags.DEFINE_string("sweep", None, "sweep name (a slice keeps only its runs): inputs, inputs:lift")
+  flags.DEFINE_string("out", None, "output path without extension (default docs/figures/<sweep>)")
+  flags.DEFINE_string("metric", "success", "episodes.csv column: success | success_any | return_*")
+  flags.DEFINE_integer("points", 200, "grid points of the resampled curves")
+
+
+if __name__ == "__main__":
+  define_flags()
+  app.run(main)

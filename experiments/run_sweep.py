@@ -1,0 +1,195 @@
+"""Runs a sweep of experiments/sweeps (or a slice of it) over seeds, one train_agent per run.
+
+  python experiments/run_sweep.py --sweep=inputs:lift --seeds=3 --root=runs/sweeps
+  python experiments/run_sweep.py --list
+
+Each (run, seed) trains in its own subprocess in <root>/<sweep>/<run>/seed_<k>. A finished run
+gets a DONE file (JSON: flags, budget, final summary) and is skipped later unless the budget
+grew; an interrupted one resumes from its checkpoint (train_agent resumes on the same workdir).
+Failures go to <root>/<sweep>/failed.json and the sweep goes on unless --stop_on_error.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import time
+from typing import Callable, Dict, List, Optional, Sequence
+
+from absl import app, flags
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if HERE not in sys.path:
+  sys.path.insert(0, HERE)
+import sweeps  # noqa: E402  pylint: disable=wrong-import-position
+
+TRAIN_AGENT = os.path.join(HERE, "train_agent.py")
+DONE_FILE = "DONE"
+FAILED_FILE = "failed.json"
+LOG_FILE = "train_agent.log"
+
+FLAGS = flags.FLAGS
+
+
+def read_json(path: str, default=None):
+  if not os.path.exists(path):
+    return default
+  with open(path) as f:
+    return json.load(f)
+
+
+def write_json(path: str, value) -> None:
+  tmp = path + ".tmp"
+  with open(tmp, "w") as f:
+    json.dump(value, f, indent=1, sort_keys=True)
+  os.replace(tmp, path)
+
+
+def last_summary(stdout: str) -> Optional[Dict]:
+  """train_agent's final JSON summary (the last top-level {...} block of its stdout)."""
+  start = stdout.rfind("\n{")
+  start = 0 if start < 0 and stdout.startswith("{") else start + 1
+  try:
+    return json.loads(stdout[start:])
+  except ValueError:
+    return None
+
+
+def launch(argv: Sequence[str], log_path: str) -> subprocess.CompletedProcess:
+  """train_agent in a subprocess; stdout + stderr appended to log_path."""
+  proc = subprocess.run([sys.executable, TRAIN_AGENT] + list(argv), capture_output=True,
+                        text=True, check=False)
+  with open(log_path, "a") as f:
+    f.write("$ %s\n%s\n%s\n" % (" ".join(argv), proc.stdout, proc.stderr))
+  return proc
+
+
+def is_done(workdir: str, budget: sweeps.Budget) -> bool:
+  done = read_json(os.path.join(workdir, DONE_FILE))
+  return bool(done) and done.get("summary", {}).get("env_steps", 0) >= budget.env_steps
+
+
+def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_envs: int = 0,
+              representation_root: str = "runs/representations",
+              extra_flags: Sequence[str] = (), dry_run: bool = False,
+              stop_on_error: bool = False,
+              launcher: Callable[[Sequence[str], str], subprocess.CompletedProcess] = launch,
+              out=print) -> Dict[str, List[str]]:
+  """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}."""
+  sweep, runs = sweeps.resolve(spec)
+  budget = sweep.budget
+  budget = sweeps.Budget(env_steps=budget_env_steps or budget.env_steps,
+                         num_envs=num_envs or budget.num_envs)
+  sweep_dir = os.path.join(root, sweep.name)
+  failed_path = os.path.join(sweep_dir, FAILED_FILE)
+  jobs = [(run, seed) for run in runs for seed in range(seeds)]
+  result = {"done": [], "skipped": [], "failed": [], "incomplete": []}
+  out("sweep %s: %d runs x %d seeds = %d jobs, %d env steps x %d envs each" %
+      (spec, len(runs), seeds, len(jobs), budget.env_steps, budget.num_envs))
+  for k, (run, seed) in enumerate(jobs, 1):
+    key = "%s/seed_%d" % (run.name, seed)
+    workdir = os.path.join(sweep_dir, run.name, "seed_%d" % seed)
+    argv = run.train_flags(seed, budget, workdir, representation_root)
+    argv += ["--progress=false"] + list(extra_flags)
+    head = "[%d/%d] %s" % (k, len(jobs), key)
+    if is_done(workdir, budget):
+      out("%s: done, skipped" % head)
+      result["skipped"].append(key)
+      continue
+    problems = sweeps.check_run(run, representation_root, check_files=not dry_run)
+    if dry_run:
+      out("%s: %s %s%s" % (head, TRAIN_AGENT, " ".join(argv),
+                           "".join("\n    cannot run: " + p for p in problems)))
+      continue
+    start = time.time()
+    if problems:
+      error = {"reason": "cannot run: " + "; ".join(problems)}
+    else:
+      resuming = os.path.exists(os.path.join(workdir, "checkpoints"))
+      out("%s: %s" % (head, "resuming" if resuming else "starting"))
+      os.makedirs(workdir, exist_ok=True)
+      proc = launcher(argv, os.path.join(workdir, LOG_FILE))
+      summary = last_summary(proc.stdout) if proc.returncode == 0 else None
+      if proc.returncode == 0 and summary and summary.get("env_steps", 0) >= budget.env_steps:
+        write_json(os.path.join(workdir, DONE_FILE),
+                   {"flags": argv, "budget": budget.__dict__, "summary": summary,
+                    "wall_clock_s_this_call": time.time() - start})
+        failed = read_json(failed_path, {})
+        if failed.pop(key, None) is not None:
+          write_json(failed_path, failed)
+        out("%s: done in %.0f s (%s)" % (head, time.time() - start, _brief(summary)))
+        result["done"].append(key)
+        continue
+      if proc.returncode == 0:
+        out("%s: stopped early at %s env steps (resumes next time)" %
+            (head, summary.get("env_steps") if summary else "?"))
+        result["incomplete"].append(key)
+        continue
+      error = {"reason": "train_agent exit code %d" % proc.returncode,
+               "stderr_tail": proc.stderr[-2000:]}
+    error.update({"workdir": workdir, "flags": argv, "time": time.strftime("%Y-%m-%d %H:%M:%S")})
+    os.makedirs(sweep_dir, exist_ok=True)
+    failed = read_json(failed_path, {})
+    failed[key] = error
+    write_json(failed_path, failed)
+    out("%s: FAILED (%s), see %s" % (head, error["reason"].splitlines()[0][:200], failed_path))
+    result["failed"].append(key)
+    if stop_on_error:
+      break
+  out("sweep %s: %d done, %d skipped, %d incomplete, %d failed" %
+      (spec, len(result["done"]), len(result["skipped"]), len(result["incomplete"]),
+       len(result["failed"])))
+  return result
+
+
+def _brief(summary: Dict) -> str:
+  keys = ("env_steps", "success", "success_any")
+  return ", ".join("%s=%s" % (k, summary[k]) for k in keys if k in summary)
+
+
+def list_sweeps(out=print) -> None:
+  for name, sweep in sorted(sweeps.registry().items()):
+    out("%s: %s (%d runs; default budget %d env steps x %d envs)" %
+        (name, sweep.description, len(sweep.runs), sweep.budget.env_steps, sweep.budget.num_envs))
+    for value, names in sorted(sweep.slices().items()):
+      out("  %s:%s  (%d runs)" % (name, value, len(names)))
+    for run in sweep.runs:
+      out("    %s  %s" % (run.name, " ".join(run.flags)))
+
+
+def main(argv):
+  del argv
+  if FLAGS.list:
+    list_sweeps()
+    return 0
+  if not FLAGS.sweep:
+    raise app.UsageError("--sweep is required (or --list)")
+  try:
+    sweeps.resolve(FLAGS.sweep)
+  except ValueError as e:
+    raise app.UsageError(str(e)) from e
+  result = run_sweep(FLAGS.sweep, FLAGS.seeds, FLAGS.root, FLAGS.budget_env_steps,
+                     FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
+                     FLAGS.dry_run, FLAGS.stop_on_error)
+  return 1 if result["failed"] else 0
+
+
+def define_flags() -> None:
+  """The binary's flags (defined only when run, so tests can import this module)."""
+  flags.DEFINE_string("sweep", None, "sweep name, optionally with slices: inputs:lift:small")
+  flags.DEFINE_integer("seeds", 3, "seeds 0 .. N-1 per run")
+  flags.DEFINE_string("root", "runs/sweeps", "root of the sweeps' workdirs")
+  flags.DEFINE_string("representation_root", "runs/representations",
+                      "checkpoints of trained representations: <root>/<name>[_<size>]")
+  flags.DEFINE_integer("budget_env_steps", 0, "env steps per run (0: the sweep's default)")
+  flags.DEFINE_integer("budget_num_envs", 0, "parallel envs per run (0: the sweep's default)")
+  flags.DEFINE_multi_string("extra_flag", [], "extra train_agent flag for every run, e.g. "
+                            "--extra_flag=--stop_after_s=3000")
+  flags.DEFINE_bool("dry_run", False, "print the commands, run nothing")
+  flags.DEFINE_bool("list", False, "list sweeps, slices and runs")
+  flags.DEFINE_bool("stop_on_error", False, "stop at the first failed run")
+
+
+if __name__ == "__main__":
+  define_flags()
+  app.run(main)

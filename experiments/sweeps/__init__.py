@@ -1,0 +1,181 @@
+"""Declarative sweeps of the paper's studies, run by experiments/run_sweep.py.
+
+A sweep is a list of `Run`s (a named set of experiments/train_agent.py flags plus tags that
+place it in the paper's figure), a default `Budget` per run, and the figure layout. Named
+slices select runs by tag value: `inputs:lift`, `inputs:lift:small`, `scheduling:16`. A run
+whose tag is None for a key (e.g. the state / pixels baselines' size) belongs to every slice of
+that key, as the paper draws it in every panel.
+
+Studies: `inputs` (Figure 4 and the appendix's input figure), `aux_tasks` (Figure 5),
+`scheduling` (the scheduling figures) and `toy` (point_mass smoke test of the runner).
+"""
+
+import dataclasses
+import os
+from typing import Dict, List, Optional, Sequence, Tuple
+
+# Representation names of repmatters.representations used by the studies (paper Sec. 3).
+REPRESENTATIONS = ("monet", "transporter", "beta_vae_entangled", "colour_segmentation",
+                   "random_projection")
+# Trained models need a checkpoint (experiments/train_representation.py --workdir); the
+# entangled ones are a separate model per size (paper: "we train a separate model for each
+# variant"), the disentangled ones one full model whose dims are sub-selected.
+TRAINED = ("monet", "transporter", "beta_vae_entangled")
+PER_SIZE_MODEL = ("beta_vae_entangled", "random_projection")
+SIZE_DIMS = {"small": 2, "medium": 16, "full": 0}  # train_agent --representation_size
+TASKS = ("lift", "stack", "push")
+
+
+@dataclasses.dataclass(frozen=True)
+class Budget:
+  """Env steps (over all envs) and parallel envs of every run of a sweep."""
+  env_steps: int
+  num_envs: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+  """One condition: train_agent flags (without workdir / seed / budget) and figure tags."""
+  name: str
+  flags: Tuple[str, ...]
+  tags: Tuple[Tuple[str, Optional[str]], ...]
+  representation: str = ""  # name whose checkpoint --representation_dir points at ("": none)
+  representation_size: str = "full"  # which checkpoint of a per-size model
+
+  @property
+  def tag(self) -> Dict[str, Optional[str]]:
+    return dict(self.tags)
+
+  def representation_dir(self, representation_root: str) -> str:
+    """<root>/<name> (one model) or <root>/<name>_<size> (per-size models); '' if untrained."""
+    if self.representation not in TRAINED:
+      return ""
+    sub = self.representation
+    if self.representation in PER_SIZE_MODEL:
+      sub += "_" + self.representation_size
+    return os.path.join(representation_root, sub)
+
+  def train_flags(self, seed: int, budget: Budget, workdir: str,
+                  representation_root: str = "runs/representations") -> List[str]:
+    """The full train_agent argv (without the program) of (this run, seed)."""
+    out = list(self.flags)
+    rep_dir = self.representation_dir(representation_root)
+    if rep_dir:
+      out.append("--representation_dir=" + rep_dir)
+    out += ["--seed=%d" % seed, "--num_envs=%d" % budget.num_envs,
+            "--total_env_steps=%d" % budget.env_steps, "--workdir=" + workdir]
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+  """Figure layout: panels by `rows` x `cols` tag values, one curve per `line` value."""
+  cols: str
+  rows: Optional[str] = None
+  line: str = "condition"
+  col_values: Tuple[str, ...] = ()
+  row_values: Tuple[str, ...] = ()
+  aggregate: bool = False  # extra panel: mean success over learning per condition
+  title: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+  name: str
+  description: str
+  runs: Tuple[Run, ...]
+  budget: Budget
+  layout: Layout
+  slice_keys: Tuple[str, ...]
+
+  def slices(self) -> Dict[str, List[str]]:
+    """Slice value -> names of its runs (values are unique over the slice keys)."""
+    out: Dict[str, List[str]] = {}
+    for key in self.slice_keys:
+      values = sorted({r.tag.get(key) for r in self.runs} - {None})
+      for value in values:
+        if value in out:
+          raise ValueError("slice value %r of sweep %s is ambiguous" % (value, self.name))
+        out[value] = [r.name for r in self.runs if r.tag.get(key) in (value, None)]
+    return out
+
+  def select(self, parts: Sequence[str]) -> List[Run]:
+    """Runs in every named slice of `parts` (a slice value or a run name); all if empty."""
+    slices = self.slices()
+    names = [r.name for r in self.runs]
+    keep = set(names)
+    for part in parts:
+      if part in slices:
+        keep &= set(slices[part])
+      elif part in names:
+        keep &= {part}
+      else:
+        raise ValueError("unknown slice %r of sweep %s; slices: %s" %
+                         (part, self.name, ", ".join(sorted(slices))))
+    return [r for r in self.runs if r.name in keep]
+
+
+def make_run(name: str, tags: Dict[str, Optional[str]], representation: str = "",
+             size: str = "full", **flag_values) -> Run:
+  """A Run from train_agent flag values (keyword = flag name)."""
+  flags = []
+  for key, value in flag_values.items():
+    if isinstance(value, (list, tuple)):
+      flags += ["--%s=%s" % (key, v) for v in value]
+    else:
+      flags.append("--%s=%s" % (key, value))
+  return Run(name=name, flags=tuple(flags), tags=tuple(sorted(tags.items())),
+             representation=representation, representation_size=size)
+
+
+def registry() -> Dict[str, Sweep]:
+  from . import aux_tasks, inputs, scheduling, toy  # pylint: disable=import-outside-toplevel
+  sweeps = [inputs.make(), aux_tasks.make(), scheduling.make(), toy.make()]
+  return {s.name: s for s in sweeps}
+
+
+def resolve(spec: str) -> Tuple[Sweep, List[Run]]:
+  """'name[:slice[:slice...]]' -> (sweep, selected runs)."""
+  parts = spec.split(":")
+  sweeps = registry()
+  if parts[0] not in sweeps:
+    raise ValueError("unknown sweep %r; sweeps: %s" % (parts[0], ", ".join(sorted(sweeps))))
+  sweep = sweeps[parts[0]]
+  return sweep, sweep.select([p for p in parts[1:] if p])
+
+
+def check_run(run: Run, representation_root: str = "", check_files: bool = False) -> List[str]:
+  """Reasons train_agent cannot run `run` as it is now (empty: none known).
+
+  Checks representation names and sizes against repmatters.representations (what
+  experiments/train_agent.py hands them to), and with `check_files` that trained
+  representations have a checkpoint directory.
+  """
+  from repmatters import representations  # pylint: disable=g-import-not-at-top
+  values = {}
+  for flag in run.flags:
+    key, _, value = flag[2:].partition("=")
+    values[key] = value
+  problems = []
+  uses_rep = False
+  for key in ("inputs", "aux_tasks"):
+    value = values.get(key, "")
+    if value in ("", "state", "pixels", "handcrafted"):
+      continue
+    uses_rep = True
+    try:
+      representations.canonical_name(value)
+    except ValueError as e:
+      problems.append("--%s=%s: %s" % (key, value, e))
+  if uses_rep:
+    size = int(values.get("representation_size", "0"))
+    try:
+      representations.size_name(size)
+    except ValueError as e:
+      problems.append("--representation_size=%d: %s" % (size, e))
+  if check_files and representation_root:
+    rep_dir = run.representation_dir(representation_root)
+    if rep_dir and not os.path.isdir(rep_dir):
+      problems.append("no representation checkpoint at %s (experiments/train_representation.py "
+                      "--model=%s --workdir=%s)" % (rep_dir, run.representation, rep_dir))
+  return problems

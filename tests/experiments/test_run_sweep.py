@@ -1,0 +1,105 @@
+"""The sweep runner: real point_mass runs (finish, resume, skip) and failure bookkeeping."""
+
+import csv
+import json
+import os
+import subprocess
+
+import pytest
+
+from tests.experiments._load import load
+
+run_sweep = load("run_sweep")
+TOY_STEPS = 512  # the toy sweep's budget: two chunks of 256 env steps
+
+
+def _never(argv, log_path):
+  raise AssertionError("launched %s" % argv)
+
+
+def _steps(workdir):
+  with open(os.path.join(workdir, "episodes.csv")) as f:
+    return [int(r["env_steps"]) for r in csv.DictReader(f)]
+
+
+def test_toy_sweep_finishes_resumes_and_skips(tmp_path, monkeypatch):
+  monkeypatch.setenv("JAX_PLATFORMS", "cpu")
+  monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax_cache"))
+  monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+  root = str(tmp_path / "sweeps")
+  uniform = os.path.join(root, "toy", "point_mass-uniform", "seed_0")
+  improved = os.path.join(root, "toy", "point_mass-sacq_improved", "seed_0")
+  # An interrupted run: train_agent checkpoints and stops after its first chunk.
+  result = run_sweep.run_sweep("toy:uniform", 1, root, extra_flags=["--stop_after_s=0.001"])
+  assert result["incomplete"] == ["point_mass-uniform/seed_0"] and not result["done"]
+  assert not os.path.exists(os.path.join(uniform, "DONE"))
+  assert _steps(uniform) == [256]
+
+  # The whole sweep: the interrupted run resumes, the other starts; both finish.
+  result = run_sweep.run_sweep("toy", 1, root)
+  assert sorted(result["done"]) == ["point_mass-sacq_improved/seed_0",
+                                    "point_mass-uniform/seed_0"], result
+  with open(os.path.join(uniform, "train_agent.log")) as f:
+    assert "resumed from %s at 256 env steps" % uniform in f.read()
+  assert _steps(uniform) == [256, 512] and _steps(improved) == [256, 512]
+  for workdir in (uniform, improved):
+    with open(os.path.join(workdir, "DONE")) as f:
+      done = json.load(f)
+    assert done["summary"]["env_steps"] >= TOY_STEPS
+    assert "--workdir=" + workdir in done["flags"]
+  assert not os.path.exists(os.path.join(root, "toy", "failed.json"))
+
+  # A re-run skips both without launching anything.
+  result = run_sweep.run_sweep("toy", 1, root, launcher=_never)
+  assert result["skipped"] == ["point_mass-uniform/seed_0", "point_mass-sacq_improved/seed_0"]
+  assert not result["done"] and not result["failed"]
+
+
+def _fake(returncodes, steps):
+  calls = []
+
+  def launcher(argv, log_path):
+    calls.append(argv)
+    code = returncodes[len(calls) - 1]
+    out = json.dumps({"env_steps": steps}) if code == 0 else ""
+    return subprocess.CompletedProcess(argv, code, stdout=out, stderr="boom %d" % len(calls))
+
+  return launcher, calls
+
+
+def test_failures_are_recorded_and_cleared(tmp_path):
+  root = str(tmp_path)
+  failed_path = os.path.join(root, "toy", "failed.json")
+  launcher, calls = _fake([1, 1], TOY_STEPS)
+  result = run_sweep.run_sweep("toy", 1, root, launcher=launcher)
+  assert len(calls) == 2 and len(result["failed"]) == 2  # the sweep went on
+  with open(failed_path) as f:
+    failed = json.load(f)
+  assert set(failed) == {"point_mass-uniform/seed_0", "point_mass-sacq_improved/seed_0"}
+  assert failed["point_mass-uniform/seed_0"]["stderr_tail"] == "boom 1"
+
+  launcher, calls = _fake([1], TOY_STEPS)
+  run_sweep.run_sweep("toy", 1, root, launcher=launcher, stop_on_error=True)
+  assert len(calls) == 1
+
+  # Success clears the entry; a run short of the budget stays unfinished.
+  launcher, calls = _fake([0, 0], TOY_STEPS)
+  result = run_sweep.run_sweep("toy", 1, root, launcher=launcher)
+  assert len(result["done"]) == 2
+  with open(failed_path) as f:
+    assert json.load(f) == {}
+  launcher, calls = _fake([0], 100)
+  result = run_sweep.run_sweep("toy", 1, root, budget_env_steps=1024, launcher=launcher,
+                               stop_on_error=True)
+  assert len(calls) == 1 and "--total_env_steps=1024" in calls[0]  # a bigger budget re-runs
+  assert result["incomplete"] == ["point_mass-uniform/seed_0"]
+
+
+def test_dry_run_launches_nothing(tmp_path):
+  lines = []
+  result = run_sweep.run_sweep("scheduling:8", 2, str(tmp_path), dry_run=True, launcher=_never,
+                               out=lines.append)
+  assert not any(result.values())
+  assert lines[0].startswith("sweep scheduling:8: 2 runs x 2 seeds = 4 jobs")
+  assert sum("--representation_size=4" in l for l in lines) == 4
+  assert not os.listdir(str(tmp_path))

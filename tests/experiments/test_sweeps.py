@@ -1,0 +1,90 @@
+"""Sweep definitions: slices, and every run expands to flags train_agent accepts."""
+
+import pytest
+from absl import flags
+
+from tests.experiments._load import load
+
+sweeps = load("run_sweep").sweeps
+
+
+def test_studies_match_the_paper():
+  reg = sweeps.registry()
+  assert set(reg) == {"inputs", "aux_tasks", "scheduling", "toy"}
+  # inputs: 3 tasks x (state, pixels + 5 representations x 3 sizes).
+  assert len(reg["inputs"].runs) == 3 * (2 + 5 * 3)
+  # aux_tasks: 3 tasks x (handcrafted, none + 5 representations x small / medium).
+  assert len(reg["aux_tasks"].runs) == 3 * (2 + 5 * 2)
+  assert all("--inputs=state" in r.flags for r in reg["aux_tasks"].runs)
+  sched = reg["scheduling"]
+  sizes = sorted({int(f.split("=")[1]) for r in sched.runs for f in r.flags
+                  if f.startswith("--representation_size=")})
+  assert sizes == [2, 4, 8, 16]  # 4, 8, 16, 32 generated tasks
+  assert {r.tag["scheduler"] for r in sched.runs} == {"uniform", "sacq_improved"}
+
+
+def test_slices():
+  _, runs = sweeps.resolve("scheduling:16")
+  assert [r.tag["scheduler"] for r in runs] == ["uniform", "sacq_improved"]
+  assert all("--representation_size=8" in r.flags for r in runs)
+  _, runs = sweeps.resolve("inputs:lift:small")
+  names = {r.name for r in runs}
+  assert {"lift-state", "lift-pixels", "lift-monet-small"} <= names  # baselines in every row
+  assert len(names) == 2 + 5 and all(n.startswith("lift-") for n in names)
+  _, runs = sweeps.resolve("aux_tasks:push:none")
+  assert [r.name for r in runs] == ["push-none"]
+  assert len(sweeps.resolve("inputs")[1]) == len(sweeps.registry()["inputs"].runs) == 51
+  with pytest.raises(ValueError, match="unknown slice"):
+    sweeps.resolve("inputs:lfit")
+  with pytest.raises(ValueError, match="unknown sweep"):
+    sweeps.resolve("input")
+
+
+def test_representation_dirs_match_the_library():
+  from repmatters import representations
+  trainable = {n for n in sweeps.REPRESENTATIONS
+               if representations.make(n, size="full", image_size=64).trainable}
+  assert trainable == set(sweeps.TRAINED)
+  entangled = set(sweeps.REPRESENTATIONS) - set(representations.DISENTANGLED)
+  assert entangled == set(sweeps.PER_SIZE_MODEL)
+  runs = {r.name: r for r in sweeps.registry()["inputs"].runs}
+  assert runs["lift-monet-small"].representation_dir("R") == "R/monet"
+  assert runs["lift-beta_vae_entangled-small"].representation_dir("R") == "R/beta_vae_entangled_small"
+  assert runs["lift-colour_segmentation-full"].representation_dir("R") == ""
+  assert runs["lift-state"].representation_dir("R") == ""
+
+
+def test_every_run_parses_as_train_agent_flags():
+  load("train_agent")  # defines train_agent's flags on absl's FLAGS
+  fv = flags.FLAGS
+  try:
+    for sweep in sweeps.registry().values():
+      for run in sweep.runs:
+        argv = run.train_flags(1, sweep.budget, "/tmp/w", "R")
+        fv(["train_agent"] + argv)  # raises on an unknown flag or a bad enum / int
+        assert fv.workdir == "/tmp/w" and fv.seed == 1
+        assert fv.total_env_steps == sweep.budget.env_steps
+        assert fv.task == run.tag.get("task", fv.task)
+        assert fv.task in ("lift", "stack", "push", "point_mass")
+        if run.representation in sweeps.TRAINED:
+          assert fv.representation_dir.startswith("R/")
+        fv.unparse_flags()
+  finally:
+    fv.unparse_flags()
+
+
+def test_input_runs_are_runnable():
+  for run in sweeps.registry()["inputs"].runs:
+    assert sweeps.check_run(run) == [], run.name
+  problems = sweeps.check_run(sweeps.resolve("inputs:lift:monet:small")[1][0], "/nonexistent",
+                              check_files=True)
+  assert len(problems) == 1 and "no representation checkpoint" in problems[0]
+
+
+@pytest.mark.xfail(strict=True, reason="train_agent has no --aux_tasks=none (sparse main task "
+                   "only) and --representation_size accepts only 0 / 2 / 16, not the 4 / 8 "
+                   "dims of the 8- and 16-task scheduling runs")
+def test_aux_and_scheduling_runs_are_runnable():
+  for name in ("aux_tasks", "scheduling"):
+    for run in sweeps.registry()[name].runs:
+      assert sweeps.check_run(run) == [], run.name
