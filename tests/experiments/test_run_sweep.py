@@ -88,11 +88,10 @@ def test_failures_are_recorded_and_cleared(tmp_path):
   assert len(result["done"]) == 2
   with open(failed_path) as f:
     assert json.load(f) == {}
-  launcher, calls = _fake([0], 100)
-  result = run_sweep.run_sweep("toy", 1, root, budget_env_steps=1024, launcher=launcher,
-                               stop_on_error=True)
-  assert len(calls) == 1 and "--total_env_steps=1024" in calls[0]  # a bigger budget re-runs
-  assert result["incomplete"] == ["point_mass-uniform/seed_0"]
+  launcher, calls = _fake([0, 0], 100)
+  result = run_sweep.run_sweep("toy", 1, root, budget_env_steps=1024, launcher=launcher)
+  assert len(calls) == 2 and "--total_env_steps=1024" in calls[0]  # a bigger budget re-runs
+  assert len(result["incomplete"]) == 2 and not result["failed"]
 
 
 def test_dry_run_launches_nothing(tmp_path):
