@@ -24,7 +24,8 @@ flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
 flags.DEFINE_string("inputs", "state", "state | pixels | <representation name>")
 flags.DEFINE_string("representation_dir", "", "directory of the frozen representation")
 flags.DEFINE_integer("representation_size", 0, "embedding size of the representation (0: its own)")
-flags.DEFINE_string("aux_tasks", "handcrafted", "handcrafted | <representation name>")
+flags.DEFINE_string("aux_tasks", "handcrafted",
+                    "handcrafted | none (sparse main task only) | <representation name>")
 flags.DEFINE_enum("scheduler", "sacq_improved", ["uniform", "sacq", "sacq_improved"],
                   "intention scheduler")
 flags.DEFINE_integer("num_envs", 256, "parallel envs")

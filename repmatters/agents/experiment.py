@@ -11,7 +11,8 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from repmatters.agents.config import Config, parse_override
 from repmatters.agents.inputs import (AgentInputs, RepresentationNotReady, feature_control_tasks,
-                                      handcrafted_tasks, load_representation, make_inputs)
+                                      handcrafted_tasks, load_representation, make_inputs,
+                                      sparse_main_task)
 from repmatters.agents.point_mass import PointMass
 
 SPEC_FILE = "experiment.json"
@@ -56,7 +57,7 @@ def read_spec(workdir: str) -> Optional[Spec]:
 
 
 def needs_cameras(spec: Spec) -> bool:
-  return spec.inputs != "state" or spec.aux_tasks != "handcrafted"
+  return spec.inputs != "state" or spec.aux_tasks not in ("handcrafted", "none")
 
 
 def make_env(spec: Spec, with_cameras: Optional[bool] = None):
@@ -108,7 +109,9 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
     embed, _ = load_representation(spec.inputs, spec.representation_dir,
                                    spec.representation_size or None)
   tasks = handcrafted_tasks(env)
-  if spec.aux_tasks != "handcrafted":
+  if spec.aux_tasks == "none":
+    tasks = sparse_main_task(env)
+  elif spec.aux_tasks != "handcrafted":
     if not spec.representation_dir:
       raise ValueError("--aux_tasks=%s needs --representation_dir" % spec.aux_tasks)
     task_embed, rep = load_representation(spec.aux_tasks, spec.representation_dir,

@@ -58,6 +58,13 @@ def handcrafted_tasks(env) -> TaskSet:
                  rewards=lambda state: state.rewards.astype(jnp.float32))
 
 
+def sparse_main_task(env) -> TaskSet:
+  """Only the domain's main task (the paper's no-auxiliary-task baseline)."""
+  main_index = tuple(env.task_names).index(env.main_task)
+  return TaskSet(names=(env.main_task,), main_task=0,
+                 rewards=lambda state: state.rewards[main_index][None].astype(jnp.float32))
+
+
 def feature_control_tasks(env, embed: EmbedFn, z_min: Sequence[float], z_max: Sequence[float],
                           prefix: str = "z") -> TaskSet:
   """The main task plus, per embedding dimension i, 'max' and 'min' tasks (paper appendix).

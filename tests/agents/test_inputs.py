@@ -75,3 +75,12 @@ def test_representation_names_give_a_clear_error_until_the_package_is_ready(tmp_
     assert "repmatters.representations" in str(error.value)
   with pytest.raises(ValueError, match="representation_dir"):
     experiment.build(experiment.Spec(task="point_mass", inputs="monet"))
+
+
+def test_aux_tasks_none_keeps_only_the_sparse_main_task():
+  spec = experiment.Spec(task="point_mass", aux_tasks="none")
+  assert not experiment.needs_cameras(spec)
+  _, env, inputs = experiment.build(spec)
+  assert inputs.task_names == ("reach",) and inputs.main_task == 0
+  state = env.reset(jax.random.PRNGKey(0)).replace(rewards=jnp.array([0.3, 0.6, 1.0]))
+  np.testing.assert_allclose(np.asarray(inputs.task_rewards(state)), [1.0])
