@@ -122,4 +122,10 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
           "representation %r has no z_min / z_max (per-dimension range over the dataset), which "
           "the feature-control auxiliary tasks need" % spec.aux_tasks)
     tasks = feature_control_tasks(env, task_embed, z_min, z_max)
+    constant = [i for i in range(len(z_min)) if float(z_max[i]) - float(z_min[i]) <= 0]
+    if constant:
+      print("representation %r: dims %s never vary on the dataset and give no task"
+            % (spec.aux_tasks, constant))
+    print("auxiliary tasks from %r: %d generated + the main task"
+          % (spec.aux_tasks, len(tasks.names) - 1))
   return config, env, make_inputs(config, env, embed=embed, tasks=tasks)

@@ -15,6 +15,7 @@ from repmatters.representations import colour_segmentation
 from repmatters.representations import interface
 from repmatters.representations import monet
 from repmatters.representations import random_projection
+from repmatters.representations import ranges
 from repmatters.representations import transporter
 from repmatters.representations.interface import BatchSource, Representation, SIZES
 
@@ -74,18 +75,38 @@ def size_name(size) -> str:
   return interface.check_size(str(size))
 
 
+class FrozenRepresentation:
+  """A loaded representation: delegates to the model, plus the dataset range of its embedding
+  (`z_min`, `z_max`: f32[dim], None until `experiments/embedding_range.py` has written them)."""
+
+  def __init__(self, rep: Representation, z_min=None, z_max=None):
+    self.rep = rep
+    self.z_min = z_min
+    self.z_max = z_max
+
+  def __getattr__(self, name):
+    return getattr(self.rep, name)
+
+
 def load(name: str, directory: str = "", size="full", image_size: int = 64):
   """(rep, params) of a frozen representation, as the agent consumes it.
 
   Trained models (VAEs, MONet, Transporter) come from the checkpoint that
   `experiments/train_representation.py` wrote in `directory` (small / medium dim selection
   applied). The untrained ones (colour segmentation, random projection) need no directory.
+  `rep.z_min` / `rep.z_max` hold the embedding's dataset range when `directory` has one.
   """
+  rep, params = _load_model(name, directory, size, image_size)
+  bounds = ranges.load_range(directory, size_name(size))
+  return FrozenRepresentation(rep, *(bounds or (None, None))), params
+
+
+def _load_model(name: str, directory: str, size, image_size: int):
   import numpy as np  # pylint: disable=import-outside-toplevel
   name = canonical_name(name)
   size = size_name(size)
   probe = make(name, size="full", image_size=image_size)
-  if not probe.trainable and not directory:
+  if not probe.trainable:
     rep = make(name, size=size, image_size=image_size)
     sample = np.zeros((1, image_size, image_size, 3), np.uint8)
     return rep, rep.init(interface.rbg_key(0), sample)
@@ -99,5 +120,5 @@ def load(name: str, directory: str = "", size="full", image_size: int = 64):
   return rep, params
 
 
-__all__ = ["make", "load", "size_name", "canonical_name", "NAMES", "ALIASES", "DISENTANGLED", "SIZES",
+__all__ = ["make", "load", "FrozenRepresentation", "ranges", "size_name", "canonical_name", "NAMES", "ALIASES", "DISENTANGLED", "SIZES",
            "Representation", "BatchSource"]
