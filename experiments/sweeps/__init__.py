@@ -160,7 +160,7 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
   uses_rep = False
   for key in ("inputs", "aux_tasks"):
     value = values.get(key, "")
-    if value in ("", "state", "pixels", "handcrafted"):
+    if value in ("", "state", "pixels", "handcrafted", "none"):
       continue
     uses_rep = True
     try:

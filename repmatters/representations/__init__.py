@@ -10,6 +10,8 @@ Names: beta_vae_entangled, beta_vae_disentangled, monet, transporter,
 colour_segmentation, random_projection (aliases in `ALIASES`).
 """
 
+import dataclasses
+
 from repmatters.representations import beta_vae
 from repmatters.representations import colour_segmentation
 from repmatters.representations import interface
@@ -65,14 +67,29 @@ _SIZE_BY_DIM = {0: "full", 2: "small", 16: "medium"}
 
 
 def size_name(size) -> str:
-  """'small' | 'medium' | 'full', also from the paper's embedding sizes 2 / 16 (0 or None: full)."""
+  """'small' | 'medium' | 'full', also from the paper's embedding sizes 2 / 16 (0 or None: full).
+
+  Another k in 1..15 means the first k dims of the medium selection (the selection is greedy
+  round-robin over the cube factors, so its prefixes are the best k-dim subsets; the scheduling
+  study's 4 / 8 dims): its model is the medium one.
+  """
   if size is None:
     return "full"
   if isinstance(size, int):
-    if size not in _SIZE_BY_DIM:
-      raise ValueError("representation size %d: use 2 (small), 16 (medium) or 0 (full)" % size)
-    return _SIZE_BY_DIM[size]
+    if size in _SIZE_BY_DIM:
+      return _SIZE_BY_DIM[size]
+    if 0 < size < interface.SIZE_DIMS["medium"]:
+      return "medium"
+    raise ValueError("representation size %d: use 2 (small), 16 (medium), 0 (full) or 1..15 "
+                     "(a prefix of the medium selection)" % size)
   return interface.check_size(str(size))
+
+
+def _prefix_dims(size):
+  """k when `size` asks for a prefix of the medium selection, else None."""
+  if isinstance(size, int) and size not in _SIZE_BY_DIM:
+    return size
+  return None
 
 
 class FrozenRepresentation:
@@ -98,6 +115,13 @@ def load(name: str, directory: str = "", size="full", image_size: int = 64):
   """
   rep, params = _load_model(name, directory, size, image_size)
   bounds = ranges.load_range(directory, size_name(size))
+  k = _prefix_dims(size)
+  if k is not None:
+    if rep.selection is None:
+      raise ValueError("%s has no dimension selection: a %d-dim subset needs a disentangled "
+                       "model (beta_vae_disentangled, monet, transporter)" % (name, k))
+    rep = dataclasses.replace(rep, selection=tuple(rep.selection[:k]), dim=k)
+    bounds = bounds and (bounds[0][:k], bounds[1][:k])
   return FrozenRepresentation(rep, *(bounds or (None, None))), params
 
 

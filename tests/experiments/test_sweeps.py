@@ -81,9 +81,6 @@ def test_input_runs_are_runnable():
   assert len(problems) == 1 and "no representation checkpoint" in problems[0]
 
 
-@pytest.mark.xfail(strict=True, reason="train_agent has no --aux_tasks=none (sparse main task "
-                   "only) and --representation_size accepts only 0 / 2 / 16, not the 4 / 8 "
-                   "dims of the 8- and 16-task scheduling runs")
 def test_aux_and_scheduling_runs_are_runnable():
   for name in ("aux_tasks", "scheduling"):
     for run in sweeps.registry()[name].runs:

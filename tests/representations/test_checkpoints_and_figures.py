@@ -52,6 +52,15 @@ def test_checkpoint_round_trip_and_load_with_selection(tmp_path):
   np.testing.assert_allclose(np.asarray(small.encode(params, images)), full_z[:, [3, 2]], rtol=1e-6)
   full, _ = train.load_representation(str(tmp_path))
   assert full.dim == 20 and full.selection is None
+  # A k-dim prefix of the medium selection (the scheduling study's 4 / 8 dims), with its range.
+  representations.ranges.save_range(str(tmp_path), "medium", np.arange(16) - 1.0, np.arange(16))
+  four, params4 = representations.load("transporter", str(tmp_path), size=4, image_size=16)
+  assert four.selection == (0, 1, 2, 3) and four.dim == 4
+  np.testing.assert_allclose(np.asarray(four.encode(params4, images)), full_z[:, :4], rtol=1e-6)
+  np.testing.assert_allclose(four.z_min, [-1, 0, 1, 2])
+  np.testing.assert_allclose(four.z_max, [0, 1, 2, 3])
+  with pytest.raises(ValueError, match="no dimension selection"):
+    representations.load("random_projection", "", size=4, image_size=16)
   with pytest.raises(FileNotFoundError):
     train.load_representation(str(tmp_path / "nothing"))
 

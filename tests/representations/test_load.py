@@ -11,8 +11,9 @@ def test_size_names():
   assert representations.size_name(16) == "medium"
   assert representations.size_name(0) == representations.size_name(None) == "full"
   assert representations.size_name("medium") == "medium"
+  assert representations.size_name(4) == representations.size_name(8) == "medium"  # prefixes
   with pytest.raises(ValueError, match="2 \\(small\\)"):
-    representations.size_name(5)
+    representations.size_name(20)
 
 
 def test_untrained_models_load_without_a_directory():
