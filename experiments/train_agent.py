@@ -7,6 +7,10 @@ Writes TensorBoard scalars (<workdir>/tb), episodes.csv (returns and success per
 env steps and wall-clock), orbax checkpoints (<workdir>/checkpoints) and experiment.json.
 Rerunning with the same workdir resumes from the newest checkpoint. `--override name=value`
 sets any field of repmatters.agents.config.Config (e.g. --override=batch_size=256).
+`--num_devices=N` shards envs, replay and learner batch over N local devices (default: all; 1 is
+the single-device program); num_envs and batch_size must be multiples of N. In a multi-host job
+(JAX_COORDINATOR_ADDRESS + JAX_NUM_PROCESSES + JAX_PROCESS_ID, or SLURM / Open MPI with several
+tasks) jax.distributed.initialize() runs first and the devices of every host are used.
 """
 
 import repmatters  # noqa: F401  (sets XLA flags before jax is imported)
@@ -18,6 +22,7 @@ from absl import app, flags
 
 from repmatters.agents import experiment
 from repmatters.agents import runner
+from repmatters.agents import sharding
 
 FLAGS = flags.FLAGS
 flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
@@ -41,6 +46,7 @@ flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many sec
 flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every N chunks (0: off)")
 flags.DEFINE_bool("save_replay", True, "checkpoint the replay contents (else refill on resume)")
 flags.DEFINE_bool("progress", True, "show a progress bar")
+flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
 flags.mark_flag_as_required("workdir")
 
 
@@ -57,11 +63,12 @@ def spec_from_flags() -> experiment.Spec:
 def main(argv):
   del argv
   logging.getLogger().setLevel(logging.INFO)
+  sharding.maybe_initialize_distributed()
   summary = runner.run_training(
       spec_from_flags(), FLAGS.workdir, FLAGS.total_env_steps,
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
-      save_replay=FLAGS.save_replay)
+      save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices)
   print(json.dumps(summary, indent=1, sort_keys=True))
 
 

@@ -1,8 +1,12 @@
-"""Test configuration: CPU-speed XLA flag before jax is imported."""
+"""Test configuration: the CPU-speed XLA flag before jax is imported, CPU only.
+
+`repmatters.cpu_flags` adds `--xla_cpu_use_fusion_emitters=false` to XLA_FLAGS (for the jaxlib
+versions that know it; FACTS §4: without it MJX is ~1000x slower on CPU). It imports no jax.
+"""
 
 import os
 
-_FLAG = "--xla_cpu_use_fusion_emitters=false"
-if _FLAG not in os.environ.get("XLA_FLAGS", ""):
-  os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
+from repmatters import cpu_flags
+
+cpu_flags.set_cpu_flags()
 os.environ.setdefault("JAX_PLATFORMS", "cpu")

@@ -69,3 +69,24 @@ def sample_sequences(state: ReplayState, key: jax.Array, batch_size: int, length
   times = (oldest + offsets[:, None] + jnp.arange(length)[None, :]) % state.num_slots  # [B, L]
   envs = jax.random.randint(env_key, (batch_size, 1), 0, state.num_envs)  # [B, 1]
   return jax.tree.map(lambda buf: buf[times, envs], state.data)
+
+
+def sample_sequences_per_shard(state: ReplayState, key: jax.Array, batch_size: int, length: int,
+                               num_shards: int) -> Any:
+  """As `sample_sequences`, but the N envs are split into `num_shards` equal blocks and block d
+  gives batch rows [d * B / D, (d + 1) * B / D), so a replay sharded along its env axis is read
+  without moving it between devices. Leaves [B, length, ...]."""
+  num_envs = state.num_envs
+  if num_envs % num_shards or batch_size % num_shards:
+    raise ValueError("num_envs (%d) and batch_size (%d) must be divisible by %d shards"
+                     % (num_envs, batch_size, num_shards))
+  blocks = jax.tree.map(lambda buf: buf.reshape(
+      (buf.shape[0], num_shards, num_envs // num_shards) + buf.shape[2:]), state.data)
+
+  def one_shard(data, k):
+    shard = ReplayState(data=data, insert_index=state.insert_index, size=state.size)
+    return sample_sequences(shard, k, batch_size // num_shards, length)  # [B/D, length, ...]
+
+  keys = jax.random.split(key, num_shards)  # blocks leaves [S, D, N/D, ...]
+  batch = jax.vmap(one_shard, in_axes=(1, 0))(blocks, keys)  # [D, B/D, length, ...]
+  return jax.tree.map(lambda x: x.reshape((batch_size,) + x.shape[2:]), batch)

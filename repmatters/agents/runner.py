@@ -2,8 +2,9 @@
 
 `run_training` trains in jitted chunks, logs every chunk (TensorBoard, CSV, progress bar with
 env-steps/s), checkpoints with orbax every `checkpoint_every_s` seconds and at the end, and
-resumes from the newest checkpoint of the workdir. `run_evaluation` restores the newest policy
-and runs the jitted greedy evaluation.
+resumes from the newest checkpoint of the workdir; with `num_devices` > 1 the envs, replay and
+learner batch are sharded over that many devices (sharding.py). `run_evaluation` restores the
+newest policy and runs the jitted greedy evaluation.
 """
 
 import json
@@ -16,6 +17,7 @@ import jax
 import numpy as np
 
 from repmatters.agents import experiment
+from repmatters.agents import sharding
 from repmatters.agents import train as train_lib
 from repmatters.agents.checkpoint import Checkpointer
 from repmatters.agents.logger import TrainLogger
@@ -58,8 +60,11 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
 def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
                  checkpoint_every_s: float = 300.0, stop_after_s: float = 0.0,
                  eval_every_chunks: int = 0, progress: bool = True,
-                 save_replay: bool = True) -> Dict[str, Any]:
-  """Trains (resuming if the workdir has a checkpoint); returns the last chunk summary."""
+                 save_replay: bool = True, num_devices: Optional[int] = 1) -> Dict[str, Any]:
+  """Trains (resuming if the workdir has a checkpoint); returns the last chunk summary.
+
+  num_devices: devices to shard over (None or 0: all); 1 is the plain single-device program.
+  """
   os.makedirs(workdir, exist_ok=True)
   stored = experiment.read_spec(workdir)
   if stored is not None and stored.to_dict() != spec.to_dict():
@@ -68,7 +73,8 @@ def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
     spec = stored
   experiment.write_spec(workdir, spec)
   config, env, inputs = experiment.build(spec)
-  trainer = train_lib.make_train(config, env, inputs)
+  num_devices = sharding.resolve_num_devices(num_devices)
+  trainer = sharding.make_sharded_train(config, env, inputs, num_devices)
   checkpointer = Checkpointer(os.path.join(workdir, CHECKPOINT_DIR), save_replay=save_replay)
   key = jax.random.PRNGKey(spec.seed)
 
@@ -76,6 +82,8 @@ def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
   if checkpointer.latest_step() is not None:
     abstract = jax.eval_shape(trainer.init, key)
     state, meta = checkpointer.restore(abstract)
+    if num_devices > 1:
+      state = sharding.shard_state(state, sharding.make_mesh(num_devices))
     wall_offset = float(meta.get("wall_clock_s", 0.0))
     logging.info("resumed from %s at %d env steps", workdir, int(state.env_steps))
   else:

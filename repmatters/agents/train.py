@@ -26,6 +26,7 @@ from repmatters.agents import schedulers
 from repmatters.agents.config import Config
 from repmatters.agents.inputs import AgentInputs, make_inputs
 from repmatters.agents.networks import gaussian_log_prob
+from repmatters.sim.wrappers import tree_select
 
 
 @struct.dataclass
@@ -47,7 +48,6 @@ class TrainState:
   iterations: jax.Array  # int32[]
 
 
-from repmatters.sim.wrappers import tree_select  # noqa: E402  (per-env select)
 
 
 def env_episode_length(env, default: int) -> int:
@@ -85,6 +85,8 @@ class Trainer:
   init: Callable[[jax.Array], TrainState]
   chunk: Callable[[TrainState], Tuple[TrainState, Dict[str, jax.Array]]]
   evaluate: Callable[..., Dict[str, jax.Array]]
+  init_fn: Optional[Callable[[jax.Array], TrainState]] = None  # un-jitted init
+  chunk_fn: Optional[Callable[[TrainState], Tuple[TrainState, Dict[str, jax.Array]]]] = None
 
   @property
   def task_names(self) -> Tuple[str, ...]:
@@ -99,8 +101,14 @@ class Trainer:
     return self.steps_per_iteration * self.config.iterations_per_chunk
 
 
-def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Trainer:
-  """Builds the jitted training program of `config` on a single (unbatched) env."""
+def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
+               mesh: Optional[jax.sharding.Mesh] = None) -> Trainer:
+  """Builds the jitted training program of `config` on a single (unbatched) env.
+
+  With a `mesh` of several devices (axis 'batch', see sharding.py) each device samples its share
+  of the learner batch from its own envs' replay and the batch is constrained to be sharded
+  along 'batch'; without one (or with one device) nothing changes.
+  """
   episode_length = env_episode_length(env, config.episode_length)
   config = config.replace(episode_length=episode_length)
   inputs = inputs if inputs is not None else make_inputs(config, env)
@@ -190,7 +198,14 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Tra
 
     def one_update(state, k):
       sample_key, update_key = jax.random.split(k)
-      batch = replay_lib.sample_sequences(replay, sample_key, config.batch_size, sequence_steps)
+      if mesh is not None and mesh.size > 1:
+        batch = replay_lib.sample_sequences_per_shard(replay, sample_key, config.batch_size,
+                                                      sequence_steps, mesh.size)
+        batch = jax.lax.with_sharding_constraint(
+            batch, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch")))
+      else:
+        batch = replay_lib.sample_sequences(replay, sample_key, config.batch_size,
+                                            sequence_steps)
       return learner.update(state, batch, update_key)
 
     def run(state):
@@ -290,7 +305,8 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None) -> Tra
       config=config, env=env, inputs=inputs, learner=learner, scheduler=scheduler,
       init=committed_init, chunk=jax.jit(chunk, donate_argnums=0),
       evaluate=jax.jit(evaluate, static_argnames=("num_envs_per_task", "tasks",
-                                                  "record_frames")))
+                                                  "record_frames")),
+      init_fn=init, chunk_fn=chunk)
 
 
 def summarize_chunk(metrics: Dict[str, Any], task_names: Sequence[str]) -> Dict[str, float]:
