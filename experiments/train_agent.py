@@ -35,7 +35,9 @@ flags.DEFINE_enum("scheduler", "sacq_improved", ["uniform", "sacq", "sacq_improv
                   "intention scheduler")
 flags.DEFINE_integer("num_envs", 256, "parallel envs")
 flags.DEFINE_integer("total_env_steps", 10_000_000, "env steps over all envs")
-flags.DEFINE_string("workdir", None, "output and checkpoint directory")
+flags.DEFINE_string("workdir", "runs/{task}_{inputs}_{scheduler}_seed{seed}",
+                    "output and checkpoint directory ({task}, {inputs}, {scheduler}, {seed} are "
+                    "filled in); re-running on the same workdir resumes")
 flags.DEFINE_integer("seed", 0, "random seed")
 flags.DEFINE_list("cameras", [], "camera names for pixel / representation inputs")
 flags.DEFINE_integer("image_size", 64, "camera image size")
@@ -47,7 +49,6 @@ flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every 
 flags.DEFINE_bool("save_replay", True, "checkpoint the replay contents (else refill on resume)")
 flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
-flags.mark_flag_as_required("workdir")
 
 
 def spec_from_flags() -> experiment.Spec:
@@ -60,12 +61,17 @@ def spec_from_flags() -> experiment.Spec:
       overrides=list(FLAGS.override))
 
 
+def workdir_from_flags() -> str:
+  return FLAGS.workdir.format(task=FLAGS.task, inputs=FLAGS.inputs, scheduler=FLAGS.scheduler,
+                              seed=FLAGS.seed)
+
+
 def main(argv):
   del argv
   logging.getLogger().setLevel(logging.INFO)
   sharding.maybe_initialize_distributed()
   summary = runner.run_training(
-      spec_from_flags(), FLAGS.workdir, FLAGS.total_env_steps,
+      spec_from_flags(), workdir_from_flags(), FLAGS.total_env_steps,
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
       save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices)
