@@ -12,21 +12,9 @@ from typing import Any, Dict, Tuple
 import jax
 import jax.numpy as jnp
 
-from flax import struct
+from repmatters.sim.types import State
 
 SUCCESS_RADIUS = 0.1
-
-
-@struct.dataclass
-class State:
-  """Same fields as repmatters.sim.types.State (kept local so this env does not load MuJoCo)."""
-  data: Any
-  obs: Dict[str, jax.Array]
-  reward: jax.Array
-  rewards: jax.Array
-  done: jax.Array
-  metrics: Dict[str, jax.Array]
-  info: Dict[str, Any]
 
 
 class PointMass:
