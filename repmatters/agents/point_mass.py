@@ -7,7 +7,7 @@ sparse: 1 when d < 0.1). Used by the CPU tests and for smoke runs of the trainin
 in green) for the pixel path.
 """
 
-from typing import Any, Dict, Tuple
+from typing import Tuple
 
 import jax
 import jax.numpy as jnp
