@@ -22,7 +22,6 @@ from absl import flags
 from absl import logging
 import jax
 import numpy as np
-import tensorboardX
 import tqdm
 
 from repmatters import representations
@@ -44,6 +43,7 @@ _LEARNING_RATE = flags.DEFINE_float("learning_rate", None, "Override the learnin
 _BETA = flags.DEFINE_float("beta", None, "Override beta (VAEs, MONet).")
 _CONFIG = flags.DEFINE_string("config", "", "JSON dict of further make() overrides.")
 _LOG_EVERY = flags.DEFINE_integer("log_every", 50, "Steps between scalar logs.")
+_NUM_DEVICES = flags.DEFINE_integer("num_devices", 0, "Data-parallel devices (0: all local ones).")
 _FIGURE_EVERY = flags.DEFINE_integer("figure_every", 1000, "Steps between figures.")
 _CHECKPOINT_EVERY = flags.DEFINE_integer("checkpoint_every", 1000, "Steps between checkpoints.")
 _SELECTION_SAMPLES = flags.DEFINE_integer("selection_samples", 2048,
@@ -95,6 +95,28 @@ def write_figure(rep, params, batch, step, writer):
   return path
 
 
+class _NoWriter:
+  """Stands in for tensorboardX's SummaryWriter where tensorboardX is not installed."""
+
+  def add_scalar(self, *args, **kwargs):
+    pass
+
+  def add_image(self, *args, **kwargs):
+    pass
+
+  def close(self):
+    pass
+
+
+def _summary_writer(logdir: str):
+  try:
+    import tensorboardX  # pylint: disable=import-outside-toplevel
+  except ImportError:
+    print("tensorboardX is not installed: no TensorBoard scalars")
+    return _NoWriter()
+  return tensorboardX.SummaryWriter(logdir)
+
+
 def main(argv):
   del argv
   logging.set_verbosity(logging.WARNING)  # orbax logs every save at INFO
@@ -130,16 +152,17 @@ def main(argv):
     state = ckpt.restore(state)
     meta["selection"] = old.get("selection", {})
     print(f"resumed from step {int(state.step)}")
-  writer = tensorboardX.SummaryWriter(os.path.join(workdir, "tb"))
+  writer = _summary_writer(os.path.join(workdir, "tb"))
 
   start = int(jax.device_get(state.step))
   if rep.trainable and start < _STEPS.value:
     step_fn = train.make_train_step(rep)
+    state, put_batch = train.data_parallel(state, _NUM_DEVICES.value)
     frames_per_batch = batch_size * (2 if rep.paired else 1)
     bar = tqdm.tqdm(total=_STEPS.value, initial=start, desc=f"{name}/{size}", unit="step")
     t_last, n_last = time.time(), start
     for step in range(start, _STEPS.value):
-      batch = train.device_batch(next(source))
+      batch = put_batch(train.device_batch(next(source)))
       state, m = step_fn(state, batch)
       done = step + 1
       if done % _LOG_EVERY.value == 0 or done == _STEPS.value:

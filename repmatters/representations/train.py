@@ -135,3 +135,30 @@ def load_representation(workdir: str, size: Optional[str] = None, step: Optional
   finally:
     ckpt.close()
   return rep, state.params
+
+
+def data_parallel(state: TrainState, num_devices: int):
+  """(replicated state, put_batch) for data-parallel training over `num_devices` local devices.
+
+  The state (params, optimiser state, rng) is replicated and every batch is split along its first
+  axis over a 1-D mesh (axis 'batch', `agents.sharding.make_mesh`); the jitted train step is then
+  partitioned by XLA, which turns the batch-mean loss's gradients into an all-reduce. With one
+  device both are the identity.
+  """
+  from jax.sharding import NamedSharding, PartitionSpec  # pylint: disable=import-outside-toplevel
+  from repmatters.agents import sharding  # pylint: disable=import-outside-toplevel
+  n = sharding.resolve_num_devices(num_devices)
+  if n == 1:
+    return state, lambda batch: batch
+  mesh = sharding.make_mesh(n)
+  replicated = NamedSharding(mesh, PartitionSpec())
+  split = NamedSharding(mesh, PartitionSpec(sharding.AXIS))
+
+  def put_batch(batch):
+    for k, v in batch.items():
+      if v.shape[0] % n:
+        raise ValueError("batch %r of %d is not divisible by num_devices=%d"
+                         % (k, v.shape[0], n))
+    return {k: jax.device_put(v, split) for k, v in batch.items()}
+
+  return jax.device_put(state, replicated), put_batch

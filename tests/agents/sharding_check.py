@@ -118,8 +118,45 @@ def check_run(workdir):
   print("OK run")
 
 
+def check_representation():
+  """One Transporter train step with the batch split over 4 devices == the single-device step."""
+  from repmatters import representations  # pylint: disable=import-outside-toplevel
+  from repmatters.representations import synthetic  # pylint: disable=import-outside-toplevel
+  from repmatters.representations import train as rep_train  # pylint: disable=import-outside-toplevel
+  rep = representations.make("transporter", "full", image_size=16, filters=(4, 4, 8, 8),
+                             refine_filters=8)
+  batch = rep_train.device_batch(synthetic.MovingSquares(16, 8, pairs=True).sample())
+  state = rep_train.create_train_state(rep, jax.random.PRNGKey(0), batch)
+  step = rep_train.make_train_step(rep)
+  copy = lambda tree: jax.tree.map(lambda x: jnp.array(x, copy=True), tree)  # steps donate
+  sharded_state, put_batch = rep_train.data_parallel(copy(state), 4)
+  split = put_batch(batch)
+  assert len(split["source"].sharding.device_set) == 4
+  # Gradients (what data parallelism must preserve; Adam's first step turns the ~0 gradients of
+  # biases before instance norm into +-lr noise, so params are not compared).
+  grad = jax.jit(jax.grad(lambda p, b: rep.loss(p, b, jax.random.PRNGKey(1))[0]))
+  g1 = jax.device_get(grad(state.params, batch))
+  g4 = jax.device_get(grad(sharded_state.params, split))
+  scale = max(float(np.max(np.abs(g))) for g in jax.tree.leaves(g1))
+  for a, b in zip(jax.tree.leaves(g1), jax.tree.leaves(g4)):
+    np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-5 * scale)
+  single, m1 = step(copy(state), batch)
+  multi, m4 = step(sharded_state, split)
+  np.testing.assert_allclose(float(m4["loss"]), float(m1["loss"]), rtol=1e-5)
+  np.testing.assert_allclose(float(m4["grad_norm"]), float(m1["grad_norm"]), rtol=1e-4)
+  assert int(multi.step) == int(single.step) == 1
+  try:
+    put_batch({"source": batch["source"][:6]})
+  except ValueError as e:
+    assert "not divisible by num_devices=4" in str(e)
+  else:
+    raise AssertionError("a batch of 6 over 4 devices must be refused")
+  print("OK representation")
+
+
 if __name__ == "__main__":
-  checks = {"update": check_update, "train": check_train, "divisibility": check_divisibility}
+  checks = {"update": check_update, "train": check_train, "divisibility": check_divisibility,
+            "representation": check_representation}
   for name in sys.argv[1].split(","):
     if name == "run":
       check_run(sys.argv[2])

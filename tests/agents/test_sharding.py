@@ -31,3 +31,8 @@ def test_sharded_update_equals_single_device_and_training_runs_sharded():
 def test_run_training_on_four_devices_resumes(tmp_path):
   """run_training(num_devices=4): train, checkpoint, restore and re-shard, continue."""
   _check("run", str(tmp_path / "run"))
+
+
+def test_representation_training_step_is_data_parallel():
+  """train_representation.py --num_devices: a 4-way split batch gives the single-device step."""
+  _check("representation")
