@@ -5,11 +5,28 @@ import os
 from typing import Dict, Optional, Sequence
 
 
-class TrainLogger:
-  """Writes every chunk summary to TensorBoard, episode results to `episodes.csv`.
+CHUNK_COLUMNS = ("env_steps", "wall_clock_s", "num_updates", "perf/env_steps_per_s",
+                 "perf/updates_per_s", "eval/success", "eval/main_return")
 
-  The CSV has one row per chunk in which episodes finished: env_steps, wall_clock_s, episodes,
-  success, success_any and return_<task> for every task. Appends on resume.
+
+def _open_csv(path: str, columns: Sequence[str]):
+  new_file = not os.path.exists(path) or os.path.getsize(path) == 0
+  handle = open(path, "a", newline="")
+  writer = csv.writer(handle)
+  if new_file:
+    writer.writerow(columns)
+    handle.flush()
+  return handle, writer
+
+
+class TrainLogger:
+  """Writes every chunk summary to TensorBoard, episode results to `episodes.csv`, and the
+  throughput and greedy-evaluation figures of every chunk to `chunks.csv`.
+
+  episodes.csv has one row per chunk in which episodes finished: env_steps, wall_clock_s,
+  episodes, success, success_any and return_<task> for every task. chunks.csv has one row per
+  chunk (CHUNK_COLUMNS; eval columns empty when no evaluation ran), so the figures survive where
+  tensorboardX is not installed. Both append on resume.
   """
 
   def __init__(self, workdir: str, task_names: Sequence[str], tensorboard: bool = True):
@@ -18,12 +35,9 @@ class TrainLogger:
     self.csv_path = os.path.join(workdir, "episodes.csv")
     self.columns = (["env_steps", "wall_clock_s", "episodes", "success", "success_any"] +
                     ["return_%s" % name for name in self.task_names])
-    new_file = not os.path.exists(self.csv_path) or os.path.getsize(self.csv_path) == 0
-    self._csv_file = open(self.csv_path, "a", newline="")
-    self._csv = csv.writer(self._csv_file)
-    if new_file:
-      self._csv.writerow(self.columns)
-      self._csv_file.flush()
+    self._csv_file, self._csv = _open_csv(self.csv_path, self.columns)
+    self.chunks_path = os.path.join(workdir, "chunks.csv")
+    self._chunks_file, self._chunks = _open_csv(self.chunks_path, CHUNK_COLUMNS)
     self._tb = None
     if tensorboard:
       try:
@@ -45,6 +59,9 @@ class TrainLogger:
         if key != "env_steps":
           self._tb.add_scalar(key, value, step)
       self._tb.flush()
+    self._chunks.writerow([step, "%.3f" % wall_clock_s] +
+                          ["" if values.get(k) is None else values[k] for k in CHUNK_COLUMNS[2:]])
+    self._chunks_file.flush()
     if summary.get("episodes", 0) > 0:
       row = [step, "%.3f" % wall_clock_s, int(summary["episodes"]), summary["success"],
              summary["success_any"]]
@@ -54,5 +71,6 @@ class TrainLogger:
 
   def close(self) -> None:
     self._csv_file.close()
+    self._chunks_file.close()
     if self._tb is not None:
       self._tb.close()

@@ -48,7 +48,7 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
 
   # Resume to the end.
   out, err = _run(["experiments/train_agent.py", "--workdir=" + workdir, "--total_env_steps=%d" %
-                   (3 * steps_per_chunk)] + TINY, cache)
+                   (3 * steps_per_chunk), "--eval_every_chunks=1"] + TINY, cache)
   assert "resumed from %s at %d env steps" % (workdir, steps_per_chunk) in err
   ckpts = sorted(int(c) for c in os.listdir(os.path.join(workdir, "checkpoints")))
   assert ckpts == [steps_per_chunk, 3 * steps_per_chunk], ckpts
@@ -57,6 +57,13 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
   # Wall-clock continues across the restart; returns of every task are logged.
   assert float(rows[-1]["wall_clock_s"]) > float(rows[0]["wall_clock_s"])
   assert {"return_near", "return_right", "return_reach", "success"} <= set(rows[0])
+  # chunks.csv: throughput of every chunk, greedy evaluation where it ran (the resumed chunks).
+  with open(os.path.join(workdir, "chunks.csv")) as f:
+    chunk_rows = list(csv.DictReader(f))
+  assert [int(r["env_steps"]) for r in chunk_rows] == steps
+  assert all(float(r["perf/env_steps_per_s"]) > 0 for r in chunk_rows)
+  assert chunk_rows[0]["eval/success"] == ""
+  assert all(0.0 <= float(r["eval/success"]) <= 1.0 for r in chunk_rows[1:])
   summary = json.loads(out)
   assert summary["env_steps"] == 3 * steps_per_chunk
   assert summary["num_updates"] > 0
