@@ -106,7 +106,7 @@ class SceneView:
 
   def rewards(self, d) -> jax.Array:
     """f32[8]: every task's reward (REWARD_NAMES order) at kinematics data `d`."""
-    facts, _ = self.env._facts(d)  # pylint: disable=protected-access
+    facts = self.env._facts(d)  # pylint: disable=protected-access
     return jnp.stack([rewards_lib.REWARDS[n](facts).astype(jnp.float32) for n in REWARD_NAMES])
 
   def images(self, d) -> jax.Array:

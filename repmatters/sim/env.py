@@ -145,50 +145,45 @@ class SawyerBasketEnv:
     fallback = center + jnp.array([[0.0, 0.055], [0.055, 0.0], [-0.055, -0.055]], jnp.float32)
     return jnp.where(jnp.any(valid), xy[jnp.argmax(valid)], fallback)
 
-  def _facts(self, data) -> Tuple[rewards.Facts, Dict[str, jax.Array]]:
+  def _facts(self, data) -> rewards.Facts:
     ids = self.ids
-    tcp = data.site_xpos[ids.pinch_site]
     cube_pos = data.xpos[ids.cube_body]                               # [3, 3]
-    grasp = self._grasp_flag(data)
-    return rewards.Facts(tcp=tcp, green=cube_pos[0], yellow=cube_pos[1], grasp=grasp), {
-        "cube_pos": cube_pos}
+    return rewards.Facts(tcp=data.site_xpos[ids.pinch_site], green=cube_pos[0],
+                         yellow=cube_pos[1], grasp=self._grasp_flag(data))
 
   def _finger_closure(self, data) -> jax.Array:
     return jnp.mean(data.qpos[self.ids.finger_qpos])
 
-  def _grasp_flag(self, data) -> jax.Array:
-    """Inward grasp: both pads press on a cube while the fingers are not fully closed.
+  def _cubes_between_pads(self, data) -> Tuple[jax.Array, jax.Array]:
+    """(bool[3] cube centre between the pads, bool[3] both pads press on it, fingers not closed).
 
     Pressing is measured geometrically (backend independent): the cube's half-width along the
-    closing axis is at least half the pad gap less 2 mm, and the cube centre is between the pads.
+    closing axis is at least half the pad gap less 2 mm.
     """
     ids = self.ids
     tcp = data.site_xpos[ids.pinch_site]
     rot = data.site_xmat[ids.pinch_site].reshape(3, 3)
-    cube_pos = data.xpos[ids.cube_body]                                # [3, 3]
     cube_rot = data.xmat[ids.cube_body].reshape(3, 3, 3)
-    local = (cube_pos - tcp) @ rot                                     # [3, 3] in tool frame
+    local = (data.xpos[ids.cube_body] - tcp) @ rot                     # [3, 3] in tool frame
     closing = rot[:, 1]
     half_width = scene.CUBE_HALF * jnp.sum(jnp.abs(jnp.einsum("cij,i->cj", cube_rot, closing)), -1)
     closure = self._finger_closure(data)
-    half_gap = scene.FINGER_STROKE - closure
     between = ((jnp.abs(local[:, 0]) < scene.PAD_HALF[0] + scene.CUBE_HALF)
                & (jnp.abs(local[:, 2]) < scene.PAD_HALF[2] + scene.CUBE_HALF)
                & (jnp.abs(local[:, 1]) < 0.01))
-    pressing = half_width >= half_gap - 0.002
-    not_closed = closure < scene.FINGER_STROKE - 0.001
-    return jnp.any(between & pressing & not_closed).astype(jnp.float32)
+    pressing = ((half_width >= scene.FINGER_STROKE - closure - 0.002)
+                & (closure < scene.FINGER_STROKE - 0.001))
+    return between, pressing
+
+  def _grasp_flag(self, data) -> jax.Array:
+    """Inward grasp: both pads press on a cube while the fingers are not fully closed."""
+    between, pressing = self._cubes_between_pads(data)
+    return jnp.any(between & pressing).astype(jnp.float32)
 
   def grasped_cube(self, data) -> jax.Array:
     """f32[3]: which cube (green, yellow, blue) is held between the pads (privileged)."""
-    ids = self.ids
-    tcp = data.site_xpos[ids.pinch_site]
-    rot = data.site_xmat[ids.pinch_site].reshape(3, 3)
-    local = (data.xpos[ids.cube_body] - tcp) @ rot
-    between = ((jnp.abs(local[:, 0]) < scene.PAD_HALF[0] + scene.CUBE_HALF)
-               & (jnp.abs(local[:, 2]) < scene.PAD_HALF[2] + scene.CUBE_HALF)
-               & (jnp.abs(local[:, 1]) < 0.01))
-    return (between & (self._grasp_flag(data) > 0)).astype(jnp.float32)
+    between, pressing = self._cubes_between_pads(data)
+    return (between & jnp.any(between & pressing)).astype(jnp.float32)
 
   def _proprio_frame(self, data, last_cmd: jax.Array, grasp: jax.Array) -> jax.Array:
     ids = self.ids
@@ -215,7 +210,7 @@ class SawyerBasketEnv:
     return jnp.concatenate([jnp.concatenate([pos, quat, vel], -1).ravel(), (pos - tcp).ravel()])
 
   def _observe(self, data, info) -> Tuple[Dict[str, jax.Array], jax.Array, jax.Array]:
-    facts, _ = self._facts(data)
+    facts = self._facts(data)
     frame = self._proprio_frame(data, info["last_cmd"], facts.grasp)
     hist = info["proprio_history"]                                     # [H-1, P]
     proprio = jnp.concatenate([frame[None], hist], 0)                  # [H, P]
