@@ -1,5 +1,13 @@
 #!/usr/bin/env bash
-# One device visit: versions, env benchmarks (jax + warp), expert success rates, render benchmarks.
+# One device visit: versions, then the stages named in $STAGES (default "env experts render"):
+#   env, experts, render  benchmarks (jax + warp), expert success rates, render benchmarks;
+#   agents                train_agent.py for each task in $TASKS at once (state inputs,
+#                         $AGENT_S seconds each, resumable workdirs under $RUNS), then evaluate.py;
+#   dataset               a $DS_EPISODES-episode dataset under $RUNS/dataset (resumed if there);
+#   reps                  train_representation.py for each model in $REP_MODELS at once for
+#                         $REP_S seconds, then evaluate_representation.py and embedding_range.py;
+#   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz.
+# Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION.
 # Run on the GPU machine after `source .device/prelude.sh` (see BUILD_NOTES.md). Writes $OUT/*.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
@@ -9,6 +17,9 @@ export PYTHONUNBUFFERED=1
   python3 -m pip list 2>/dev/null | grep -i -E "^(jax|jaxlib|jax-cuda|mujoco|warp|flax|optax|orbax|numpy) "; } > "$OUT/versions.txt"
 cat "$OUT/versions.txt"
 STAGES=${STAGES:-"env experts render"}
+RUNS=${RUNS:-runs/device}
+mkdir -p "$RUNS"
+wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 for stage in $STAGES; do
   case $stage in
     env)
@@ -28,5 +39,54 @@ for stage in $STAGES; do
               | tee -a "$OUT/bench_render.log" | tail -4
           done; done; done
       fi ;;
+    agents)
+      pids=()
+      for task in ${TASKS:-lift}; do
+        XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${AGENT_S:-300} + 150 )) \
+          python3 experiments/train_agent.py --task=$task --inputs=state --num_envs=${AGENT_ENVS:-256} \
+          --total_env_steps=1000000000 --workdir="$RUNS/agent_$task" --stop_after_s=${AGENT_S:-300} \
+          --eval_every_chunks=${EVAL_EVERY:-5} --save_replay=false --progress=false \
+          --override=updates_per_iteration=${UPDATES:-32} ${AGENT_FLAGS:-} \
+          > "$RUNS/agent_$task.log" 2>&1 &
+        pids+=($!)
+      done
+      wait_all "${pids[@]}"; echo "agents rc=$?"
+      for task in ${TASKS:-lift}; do
+        tail -3 "$RUNS/agent_$task/chunks.csv"
+        timeout 120 python3 experiments/evaluate.py --workdir="$RUNS/agent_$task" \
+          --num_envs=${EVAL_ENVS:-256} --all_tasks=false --output="$RUNS/agent_$task/eval_final.json" \
+          2>&1 | grep -E "success|return\"" | head -8
+      done ;;
+    dataset)
+      timeout ${DS_TIMEOUT:-200} python3 experiments/generate_dataset.py --out_dir="$RUNS/dataset" \
+        --num_episodes=${DS_EPISODES:-300} --num_envs=${DS_ENVS:-300} --preview_frames=0 \
+        --progress=false --json_out="$RUNS/dataset_summary.json" ${DS_FLAGS:-} 2>&1 | tail -2 ;;
+    reps)
+      pids=()
+      for model in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+        XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${REP_S:-300} + 150 )) \
+          python3 experiments/train_representation.py --model=$model --size=${REP_SIZE:-full} \
+          --dataset_dir="$RUNS/dataset" --workdir="$RUNS/rep_$model" --steps=${REP_STEPS:-1000000} \
+          --stop_after_s=${REP_S:-300} --figure_every=${REP_FIGURE_EVERY:-5000} ${REP_FLAGS:-} \
+          > "$RUNS/rep_$model.log" 2>&1 &
+        pids+=($!)
+      done
+      wait_all "${pids[@]}"; echo "reps rc=$?"
+      for model in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+        tail -c 400 "$RUNS/rep_$model.log"; echo
+        timeout 150 python3 experiments/evaluate_representation.py --workdir="$RUNS/rep_$model" \
+          --num_frames=${REP_EVAL_FRAMES:-2048} 2>&1 | grep -v -E "^Module|took .* ms" | tail -30
+        for size in ${RANGE_SIZES:-small medium}; do
+          timeout 120 python3 experiments/embedding_range.py --model=$model --size=$size \
+            --representation_dir="$RUNS/rep_$model" --dataset_dir="$RUNS/dataset" \
+            --num_batches=${RANGE_BATCHES:-100} 2>&1 | grep -v -E "^Module|took .* ms|embedding range" | tail -2
+        done
+      done ;;
+    pack)
+      (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
+         -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
+       for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
+       tar czf "$OUT/runs.tar.gz" -T /tmp/pack.list)
+      ls -la "$OUT" ;;
   esac
 done

@@ -1,13 +1,16 @@
 r"""Trains one representation model on camera images (or sets up an untrained one).
 
   python experiments/train_representation.py --model=transporter --workdir=/tmp/tp \
-      --dataset_dir=/data/reps --steps=20000 --image_size=128 --camera=front_left
+      --dataset_dir=/data/reps --steps=20000 --image_size=64 --camera=front_left
 
 Without --dataset_dir the synthetic moving-squares source is used (CPU smoke runs).
 Writes under --workdir: orbax checkpoints (resumed when present), TensorBoard
-scalars (tb/), Figure-2-style PNGs (figures/), and for disentangled models the
+scalars (tb/, when tensorboardX is installed), the same scalars in log.csv (step,
+wall-clock, images/s, every loss term), Figure-2-style PNGs (figures/), and for disentangled models the
 Small / Medium dimension subsets chosen after training (selection.json, also in
-the checkpoint's meta). Disentangled models (beta_vae_disentangled, monet,
+the checkpoint's meta). --stop_after_s checkpoints and stops after that many seconds
+of training; rerunning on the same workdir resumes (the agent's images are 64 px,
+the default here). Disentangled models (beta_vae_disentangled, monet,
 transporter) always train the full model: --size only names the run.
 """
 
@@ -37,7 +40,7 @@ _WORKDIR = flags.DEFINE_string("workdir", None, "Output directory.", required=Tr
 _STEPS = flags.DEFINE_integer("steps", 10_000, "Total optimiser steps.")
 _BATCH_SIZE = flags.DEFINE_integer("batch_size", 0, "Batch size (0: the model's default).")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed.")
-_IMAGE_SIZE = flags.DEFINE_integer("image_size", 128, "Image side in pixels.")
+_IMAGE_SIZE = flags.DEFINE_integer("image_size", 64, "Image side in pixels (the agent's: 64).")
 _CAMERA = flags.DEFINE_string("camera", "front_left", "Camera of the dataset.")
 _LEARNING_RATE = flags.DEFINE_float("learning_rate", None, "Override the learning rate.")
 _BETA = flags.DEFINE_float("beta", None, "Override beta (VAEs, MONet).")
@@ -46,6 +49,10 @@ _LOG_EVERY = flags.DEFINE_integer("log_every", 50, "Steps between scalar logs.")
 _NUM_DEVICES = flags.DEFINE_integer("num_devices", 0, "Data-parallel devices (0: all local ones).")
 _FIGURE_EVERY = flags.DEFINE_integer("figure_every", 1000, "Steps between figures.")
 _CHECKPOINT_EVERY = flags.DEFINE_integer("checkpoint_every", 1000, "Steps between checkpoints.")
+_CHECKPOINT_EVERY_S = flags.DEFINE_float("checkpoint_every_s", 120.0,
+                                         "Seconds between checkpoints (also).")
+_STOP_AFTER_S = flags.DEFINE_float("stop_after_s", 0.0,
+                                   "Checkpoint and stop after this many seconds (0: never).")
 _SELECTION_SAMPLES = flags.DEFINE_integer("selection_samples", 2048,
                                           "Frames used to choose Small / Medium dims.")
 
@@ -93,6 +100,30 @@ def write_figure(rep, params, batch, step, writer):
   path = figures.save_png(image, os.path.join(_WORKDIR.value, "figures", f"step_{step:08d}.png"))
   writer.add_image("figure", image, step, dataformats="HWC")
   return path
+
+
+class CsvLog:
+  """Appends one row per log step to <workdir>/log.csv; the header is fixed by the first row."""
+
+  def __init__(self, path: str):
+    self.path = path
+    self.fields = None
+    if os.path.exists(path):
+      with open(path) as f:
+        header = f.readline().strip()
+      self.fields = header.split(",") if header else None
+
+  def write(self, row: dict):
+    if self.fields is None:
+      self.fields = list(row)
+      with open(self.path, "w") as f:
+        f.write(",".join(self.fields) + "\n")
+    with open(self.path, "a") as f:
+      f.write(",".join(_fmt(row.get(k, "")) for k in self.fields) + "\n")
+
+
+def _fmt(v) -> str:
+  return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
 class _NoWriter:
@@ -151,6 +182,7 @@ def main(argv):
         raise ValueError(f"{workdir} holds a checkpoint with {key}={old[key]!r}, not {meta[key]!r}")
     state = ckpt.restore(state)
     meta["selection"] = old.get("selection", {})
+    meta["train_wall_s"] = float(old.get("train_wall_s", 0.0))
     print(f"resumed from step {int(state.step)}")
   writer = _summary_writer(os.path.join(workdir, "tb"))
 
@@ -160,7 +192,10 @@ def main(argv):
     state, put_batch = train.data_parallel(state, _NUM_DEVICES.value)
     frames_per_batch = batch_size * (2 if rep.paired else 1)
     bar = tqdm.tqdm(total=_STEPS.value, initial=start, desc=f"{name}/{size}", unit="step")
-    t_last, n_last = time.time(), start
+    log = CsvLog(os.path.join(workdir, "log.csv"))
+    t_start = t_last = t_ckpt = time.time()
+    wall_before = float(meta.get("train_wall_s", 0.0))
+    n_last = start
     for step in range(start, _STEPS.value):
       batch = put_batch(train.device_batch(next(source)))
       state, m = step_fn(state, batch)
@@ -173,12 +208,24 @@ def main(argv):
         for k, v in m.items():
           writer.add_scalar(f"train/{k}", float(v), done)
         writer.add_scalar("train/images_per_second", rate, done)
+        log.write({"step": done, "wall_s": wall_before + now - t_start, "images_per_s": rate,
+                   **{k: float(v) for k, v in m.items()}})
         bar.set_postfix(loss=f"{float(m['loss']):.4g}", img_s=f"{rate:.0f}")
       if done % _FIGURE_EVERY.value == 0:
         write_figure(rep, state.params, figure_batch, done, writer)
-      if done % _CHECKPOINT_EVERY.value == 0 and done < _STEPS.value:
+      now = time.time()
+      out_of_time = _STOP_AFTER_S.value > 0 and now - t_start >= _STOP_AFTER_S.value
+      due = (done % _CHECKPOINT_EVERY.value == 0
+             or now - t_ckpt >= _CHECKPOINT_EVERY_S.value)
+      meta["train_wall_s"] = wall_before + now - t_start
+      if due and done < _STEPS.value:
         ckpt.save(state, meta)
+        t_ckpt = now
       bar.update(1)
+      if out_of_time and done < _STEPS.value:
+        print(f"\n{name}/{size}: time budget reached after {now - t_start:.0f} s at step {done} "
+              f"of {_STEPS.value}; rerun on {workdir} to resume")
+        break
     bar.close()
 
   step = int(jax.device_get(state.step))

@@ -58,3 +58,23 @@ def test_untrained_model_checkpoint(tmp_path):
     result = json.load(f)
   # colour means are exact square positions: almost all information about the factors.
   assert result["dci_informativeness_full"] > 0.8
+
+
+def test_time_budget_stops_checkpoints_and_logs(tmp_path):
+  """--stop_after_s=0.001 stops after the first step with a checkpoint and a log row; a rerun resumes."""
+  workdir = str(tmp_path / "tp")
+  common = ["--model=transporter", f"--workdir={workdir}", "--image_size=32", "--batch_size=2",
+            "--log_every=1", "--figure_every=1000", "--checkpoint_every=1000",
+            "--selection_samples=32", "--steps=1000"]
+  out = run("train_representation.py", "--stop_after_s=0.001", *common)
+  assert "time budget reached" in out and "step 1 " in out
+  with open(os.path.join(workdir, "log.csv")) as f:
+    rows = [line.strip().split(",") for line in f]
+  assert rows[0][:3] == ["step", "wall_s", "images_per_s"] and "loss" in rows[0]
+  assert rows[1][0] == "1" and float(rows[1][2]) > 0
+  out = run("train_representation.py", "--stop_after_s=0.001", *common)
+  assert "resumed from step 1" in out and "step 2 " in out
+  with open(os.path.join(workdir, "log.csv")) as f:
+    rows = [line.strip().split(",") for line in f]
+  assert [r[0] for r in rows[1:]] == ["1", "2"]
+  assert float(rows[2][1]) >= float(rows[1][1])  # wall-clock carries over the resume
