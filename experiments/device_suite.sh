@@ -5,8 +5,10 @@
 #                         $AGENT_S seconds each, resumable workdirs under $RUNS), then evaluate.py;
 #   dataset               a $DS_EPISODES-episode dataset under $RUNS/dataset (resumed if there);
 #   reps                  train_representation.py for each model in $REP_MODELS at once for
-#                         $REP_S seconds, then evaluate_representation.py and embedding_range.py;
-#   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz.
+#                         $REP_S seconds, then (at once) evaluate_representation.py and
+#                         embedding_range.py;
+#   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz, and
+#                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts; 8 files return).
 # Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION.
 # Run on the GPU machine after `source .device/prelude.sh` (see BUILD_NOTES.md). Writes $OUT/*.
 set -uo pipefail
@@ -51,11 +53,17 @@ for stage in $STAGES; do
         pids+=($!)
       done
       wait_all "${pids[@]}"; echo "agents rc=$?"
+      pids=()
       for task in ${TASKS:-lift}; do
-        tail -3 "$RUNS/agent_$task/chunks.csv"
-        timeout 120 python3 experiments/evaluate.py --workdir="$RUNS/agent_$task" \
-          --num_envs=${EVAL_ENVS:-256} --all_tasks=false --output="$RUNS/agent_$task/eval_final.json" \
-          2>&1 | grep -E "success|return\"" | head -8
+        XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout 150 python3 experiments/evaluate.py \
+          --workdir="$RUNS/agent_$task" --num_envs=${EVAL_ENVS:-256} --all_tasks=false \
+          --output="$RUNS/agent_$task/eval_final.json" > "$RUNS/agent_${task}_eval.log" 2>&1 &
+        pids+=($!)
+      done
+      wait_all "${pids[@]}"
+      for task in ${TASKS:-lift}; do
+        echo "== $task"; tail -2 "$RUNS/agent_$task/chunks.csv"
+        grep -E "\"(success_rate|main_return|env_steps)\"" "$RUNS/agent_$task/eval_final.json"
       done ;;
     dataset)
       timeout ${DS_TIMEOUT:-200} python3 experiments/generate_dataset.py --out_dir="$RUNS/dataset" \
@@ -72,21 +80,43 @@ for stage in $STAGES; do
         pids+=($!)
       done
       wait_all "${pids[@]}"; echo "reps rc=$?"
+      pids=()
       for model in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
-        tail -c 400 "$RUNS/rep_$model.log"; echo
-        timeout 150 python3 experiments/evaluate_representation.py --workdir="$RUNS/rep_$model" \
-          --num_frames=${REP_EVAL_FRAMES:-2048} 2>&1 | grep -v -E "^Module|took .* ms" | tail -30
-        for size in ${RANGE_SIZES:-small medium}; do
-          timeout 120 python3 experiments/embedding_range.py --model=$model --size=$size \
-            --representation_dir="$RUNS/rep_$model" --dataset_dir="$RUNS/dataset" \
-            --num_batches=${RANGE_BATCHES:-100} 2>&1 | grep -v -E "^Module|took .* ms|embedding range" | tail -2
-        done
+        ( XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout ${REP_EVAL_TIMEOUT:-240} \
+            python3 experiments/evaluate_representation.py --workdir="$RUNS/rep_$model" \
+            --num_frames=${REP_EVAL_FRAMES:-2048} > "$RUNS/rep_${model}_eval.log" 2>&1
+          # Small / Medium ranges of the one shared model; a per-size model has only its own.
+          case $model in beta_vae_disentangled|monet|transporter) sizes=${RANGE_SIZES:-small medium} ;;
+                         *) sizes=${REP_SIZE:-full} ;; esac
+          for size in $sizes; do
+            XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout 120 \
+              python3 experiments/embedding_range.py --model=$model --size=$size \
+              --representation_dir="$RUNS/rep_$model" --dataset_dir="$RUNS/dataset" \
+              --num_batches=${RANGE_BATCHES:-100} >> "$RUNS/rep_${model}_eval.log" 2>&1
+          done ) &
+        pids+=($!)
+      done
+      wait_all "${pids[@]}"
+      for model in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+        echo "== $model"; tail -c 300 "$RUNS/rep_$model.log"; echo
+        grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/rep_${model}_eval.log" | tail -24
       done ;;
     pack)
       (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
          -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
        for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
-       tar czf "$OUT/runs.tar.gz" -T /tmp/pack.list)
+       tar czf "$OUT/runs.tar.gz" -T /tmp/pack.list
+       # The newest checkpoint of each workdir in one tarball, split in 15 MB parts (to resume
+       # in a later session: cat the parts | tar xz under runs/device/, then name
+       # runs/device/<workdir> in the device call's carry).
+       if [ "${PACK_CHECKPOINTS:-1}" = 1 ]; then
+         : > /tmp/ckpt.list
+         for c in */checkpoints; do
+           w=${c%/checkpoints}; last=$(ls "$c" | grep -E "^[0-9]+$" | sort -n | tail -1)
+           [ -n "$last" ] && echo "$c/$last" >> /tmp/ckpt.list && ls "$w"/*.json >> /tmp/ckpt.list 2>/dev/null
+         done
+         [ -s /tmp/ckpt.list ] && tar czf - -T /tmp/ckpt.list | split -b 15000000 - "$OUT/ckpts.tar.gz.part"
+       fi)
       ls -la "$OUT" ;;
   esac
 done

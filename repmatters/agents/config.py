@@ -69,6 +69,9 @@ class Config:
   gain_fast_rate: float = 0.2  # per-episode EMA rates of each task's mean reward.
   gain_slow_rate: float = 0.02
   executed_rate: float = 1e-3  # per-step EMA of a task's reward while it is executed.
+  # Not in the paper: this leading fraction of the envs executes the main task for whole
+  # episodes (on-policy main-task data from initial states, for greedy main-task evaluation).
+  main_task_fraction: float = 0.0
 
   # Evaluation.
   eval_envs: int = 64

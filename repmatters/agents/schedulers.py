@@ -76,12 +76,15 @@ class Scheduler:
   gain_fast_rate: float = 0.2
   gain_slow_rate: float = 0.02
   executed_rate: float = 1e-3
+  main_task_fraction: float = 0.0  # leading fraction of envs that always run the main task
 
   def __post_init__(self):
     if self.kind not in KINDS:
       raise ValueError("scheduler %r is not one of %s" % (self.kind, KINDS))
     if not 0 <= self.main_task < self.num_tasks:
       raise ValueError("main_task %d out of range" % self.main_task)
+    if not 0.0 <= self.main_task_fraction <= 1.0:
+      raise ValueError("main_task_fraction must be in [0, 1], got %r" % self.main_task_fraction)
 
   # Static sizes.
 
@@ -137,8 +140,15 @@ class Scheduler:
     q = state.q_table[self._table_index(stand_in), segment, code]  # [N, K]
     return jnp.where((stand_in >= 0)[:, None], q / self.temperature, 0.0)
 
+  def pinned(self, num_envs: int) -> jax.Array:
+    """bool[N]: envs that execute the main task for whole episodes (the first ones)."""
+    return jnp.arange(num_envs) < int(round(self.main_task_fraction * num_envs))
+
   def _choose(self, key, state, stand_in, segment, history) -> jax.Array:
-    return jax.random.categorical(key, self.table_logits(state, stand_in, segment, history))
+    choice = jax.random.categorical(key, self.table_logits(state, stand_in, segment, history))
+    if self.main_task_fraction > 0.0:
+      choice = jnp.where(self.pinned(choice.shape[0]), self.main_task, choice)
+    return choice
 
   def _episode_stand_in(self, state: SchedulerState, num_envs: int):
     """(stand_in, pending) for episodes that start now."""
@@ -328,4 +338,5 @@ def make_scheduler(config: Config, num_tasks: int, main_task: int,
       prefix_length=config.scheduler_prefix_length,
       max_table_entries=config.scheduler_max_table_entries,
       reward_seen_threshold=config.reward_seen_threshold, gain_fast_rate=config.gain_fast_rate,
-      gain_slow_rate=config.gain_slow_rate, executed_rate=config.executed_rate)
+      gain_slow_rate=config.gain_slow_rate, executed_rate=config.executed_rate,
+      main_task_fraction=config.main_task_fraction)

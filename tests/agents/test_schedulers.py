@@ -182,3 +182,29 @@ def test_improved_episode_flow_uses_the_stand_in_table_until_the_main_reward():
 def test_unknown_kind_is_rejected():
   with pytest.raises(ValueError):
     Scheduler("random", num_tasks=2, main_task=0, episode_length=4, switch_every=2)
+
+
+@pytest.mark.parametrize("kind", ["uniform", "sacq", "sacq_improved"])
+def test_main_task_fraction_pins_the_leading_envs_to_the_main_task(kind):
+  sched = Scheduler(kind, num_tasks=3, main_task=1, episode_length=6, switch_every=2,
+                    main_task_fraction=0.25)
+  n = 64
+  state = sched.init(jax.random.PRNGKey(0), n)
+  np.testing.assert_array_equal(np.asarray(sched.pinned(n)), np.arange(n) < 16)
+  rng = np.random.default_rng(0)
+  seen_free = []
+  for t in range(1, 19):
+    rewards = jnp.asarray(rng.random((n, 3)), jnp.float32)
+    done = jnp.full((n,), 1.0 if t % 6 == 0 else 0.0)
+    state = _run(sched, state, rewards, done, seed=t)
+    intention = np.asarray(state.intention)
+    assert np.all(intention[:16] == 1), (t, intention[:16])
+    assert np.all(np.asarray(state.history)[:16][np.asarray(state.history)[:16] >= 0] == 1)
+    seen_free.append(intention[16:])
+  assert len(np.unique(np.concatenate(seen_free))) == 3  # the other envs still explore
+
+
+def test_main_task_fraction_out_of_range_is_rejected():
+  with pytest.raises(ValueError, match="main_task_fraction"):
+    Scheduler("uniform", num_tasks=3, main_task=1, episode_length=6, switch_every=2,
+              main_task_fraction=1.5)

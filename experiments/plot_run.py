@@ -1,0 +1,100 @@
+"""Learning curves of one or more train_agent workdirs (PNG + PDF).
+
+  python experiments/plot_run.py --workdirs=runs/lift,runs/push --out=docs/figures/agents
+
+Per workdir, against env steps (top row) and wall-clock (bottom row): the main task's success
+at the end of training episodes and at any step (episodes.csv, the paper's measure: episodes
+of the acting envs, scheduler on) and greedy main-task evaluation success (chunks.csv,
+written when train_agent ran with --eval_every_chunks). Labels default to the task names.
+"""
+
+import csv
+import json
+import os
+from typing import Dict, List
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  pylint: disable=wrong-import-position
+import numpy as np  # noqa: E402  pylint: disable=wrong-import-position
+from absl import app, flags  # noqa: E402  pylint: disable=wrong-import-position
+
+FLAGS = flags.FLAGS
+CURVES = (("episodes.csv", "success", "training episodes: success at end", "-"),
+          ("episodes.csv", "success_any", "training episodes: success at any step", ":"),
+          ("chunks.csv", "eval/success", "greedy evaluation: success at end", "--"))
+
+
+def read_columns(path: str, names: List[str]) -> Dict[str, np.ndarray]:
+  """Columns of a CSV as float arrays, rows with an empty value in any of `names` dropped."""
+  if not os.path.exists(path):
+    return {}
+  with open(path) as f:
+    rows = [r for r in csv.DictReader(f) if all(r.get(n) not in (None, "") for n in names)]
+  return {n: np.array([float(r[n]) for r in rows]) for n in names} if rows else {}
+
+
+def run_label(workdir: str) -> str:
+  path = os.path.join(workdir, "experiment.json")
+  if os.path.exists(path):
+    with open(path) as f:
+      spec = json.load(f)
+    spec = spec if "task" in spec else spec.get("spec", {})
+    if spec.get("task"):
+      return "%s (%s inputs)" % (spec["task"], spec.get("inputs", "state"))
+  return os.path.basename(os.path.normpath(workdir))
+
+
+def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> List[str]:
+  """Draws the figure; returns the written paths. Raises if no workdir has any curve."""
+  fig, axes = plt.subplots(2, 1, figsize=(7, 7))
+  colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+  drawn = 0
+  for i, (workdir, label) in enumerate(zip(workdirs, labels)):
+    for filename, column, what, style in CURVES:
+      cols = read_columns(os.path.join(workdir, filename), ["env_steps", "wall_clock_s", column])
+      if not cols:
+        continue
+      for ax, x in zip(axes, (cols["env_steps"] / 1e6, cols["wall_clock_s"] / 60.0)):
+        ax.plot(x, cols[column], style, color=colours[i % len(colours)],
+                label="%s, %s" % (label, what))
+      drawn += 1
+  if not drawn:
+    raise ValueError("no episodes.csv or chunks.csv curve in %s" % workdirs)
+  axes[0].set_xlabel("env steps (millions)")
+  axes[1].set_xlabel("wall-clock (minutes, from the first launch)")
+  for ax in axes:
+    ax.set_ylabel("main-task success")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+  axes[0].legend(fontsize=7, loc="upper left")
+  if title:
+    axes[0].set_title(title, fontsize=9)
+  fig.tight_layout()
+  os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+  paths = [out + ".png", out + ".pdf"]
+  for p in paths:
+    fig.savefig(p, dpi=120)
+  plt.close(fig)
+  return paths
+
+
+def main(argv):
+  del argv
+  workdirs = list(FLAGS.workdirs)
+  labels = list(FLAGS.labels) or [run_label(w) for w in workdirs]
+  if len(labels) != len(workdirs):
+    raise app.UsageError("--labels needs one label per workdir")
+  for w in workdirs:
+    if not os.path.isdir(w):
+      raise app.UsageError("%s is not a directory" % w)
+  for p in plot(workdirs, labels, FLAGS.out, FLAGS.title):
+    print("wrote", p)
+
+
+if __name__ == "__main__":
+  flags.DEFINE_list("workdirs", None, "train_agent workdirs (comma-separated)", required=True)
+  flags.DEFINE_list("labels", [], "one label per workdir (default: task and inputs)")
+  flags.DEFINE_string("out", "docs/figures/agents", "output path without extension")
+  flags.DEFINE_string("title", "", "figure title")
+  app.run(main)
