@@ -1,6 +1,7 @@
 """Runs a sweep of experiments/sweeps (or a slice of it) over seeds, one train_agent per run.
 
   python experiments/run_sweep.py --sweep=inputs:lift --seeds=3 --root=runs/sweeps
+  python experiments/run_sweep.py --sweep=scheduling:lift --seeds=2 --parallel=4
   python experiments/run_sweep.py --list
 
 Each (run, seed) trains in its own subprocess in <root>/<sweep>/<run>/seed_<k>. A finished run
@@ -9,10 +10,12 @@ grew; an interrupted one resumes from its checkpoint (train_agent resumes on the
 Failures go to <root>/<sweep>/failed.json and the sweep goes on unless --stop_on_error.
 """
 
+import concurrent.futures
 import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from typing import Callable, Dict, List, Optional, Sequence
 
@@ -55,10 +58,11 @@ def last_summary(stdout: str) -> Optional[Dict]:
     return None
 
 
-def launch(argv: Sequence[str], log_path: str) -> subprocess.CompletedProcess:
-  """train_agent in a subprocess; stdout + stderr appended to log_path."""
+def launch(argv: Sequence[str], log_path: str,
+           env: Optional[Dict[str, str]] = None) -> subprocess.CompletedProcess:
+  """train_agent in a subprocess (environment `env`, default ours); output appended to log_path."""
   proc = subprocess.run([sys.executable, TRAIN_AGENT] + list(argv), capture_output=True,
-                        text=True, check=False)
+                        text=True, check=False, env=env)
   with open(log_path, "a") as f:
     f.write("$ %s\n%s\n%s\n" % (" ".join(argv), proc.stdout, proc.stderr))
   return proc
@@ -69,13 +73,33 @@ def is_done(workdir: str, budget: sweeps.Budget) -> bool:
   return bool(done) and done.get("summary", {}).get("env_steps", 0) >= budget.env_steps
 
 
+def job_environment(parallel: int) -> Optional[Dict[str, str]]:
+  """None (inherit) for one job at a time; else a GPU memory share per job.
+
+  XLA preallocates 75% of the GPU per process by default, so N concurrent jobs each get
+  0.9 / N unless XLA_PYTHON_CLIENT_MEM_FRACTION or XLA_PYTHON_CLIENT_PREALLOCATE is set.
+  """
+  if parallel <= 1:
+    return None
+  env = dict(os.environ)
+  if "XLA_PYTHON_CLIENT_MEM_FRACTION" not in env and "XLA_PYTHON_CLIENT_PREALLOCATE" not in env:
+    env["XLA_PYTHON_CLIENT_MEM_FRACTION"] = "%.3f" % min(0.75, 0.9 / parallel)
+  return env
+
+
 def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_envs: int = 0,
               representation_root: str = "runs/representations",
               extra_flags: Sequence[str] = (), dry_run: bool = False,
               stop_on_error: bool = False,
-              launcher: Callable[[Sequence[str], str], subprocess.CompletedProcess] = launch,
-              out=print) -> Dict[str, List[str]]:
-  """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}."""
+              launcher: Callable[..., subprocess.CompletedProcess] = launch,
+              out=print, parallel: int = 1) -> Dict[str, List[str]]:
+  """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}.
+
+  parallel: jobs at once (threads, each waiting on its own train_agent subprocess); they share
+  the machine's accelerator (on a GPU, CUDA MPS lets their kernels overlap).
+  """
+  if parallel < 1:
+    raise ValueError("parallel must be >= 1, got %d" % parallel)
   sweep, runs = sweeps.resolve(spec)
   budget = sweep.budget
   budget = sweeps.Budget(env_steps=budget_env_steps or budget.env_steps,
@@ -84,23 +108,43 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   failed_path = os.path.join(sweep_dir, FAILED_FILE)
   jobs = [(run, seed) for run in runs for seed in range(seeds)]
   result = {"done": [], "skipped": [], "failed": [], "incomplete": []}
-  out("sweep %s: %d runs x %d seeds = %d jobs, %d env steps x %d envs each" %
-      (spec, len(runs), seeds, len(jobs), budget.env_steps, budget.num_envs))
-  for k, (run, seed) in enumerate(jobs, 1):
+  lock = threading.Lock()
+  stop = threading.Event()
+  env = job_environment(parallel)
+  out("sweep %s: %d runs x %d seeds = %d jobs, %d env steps x %d envs each%s" %
+      (spec, len(runs), seeds, len(jobs), budget.env_steps, budget.num_envs,
+       ", %d at once" % parallel if parallel > 1 else ""))
+
+  def record_failure(key: str, error: Dict) -> None:
+    with lock:
+      os.makedirs(sweep_dir, exist_ok=True)
+      failed = read_json(failed_path, {})
+      failed[key] = error
+      write_json(failed_path, failed)
+
+  def clear_failure(key: str) -> None:
+    with lock:
+      failed = read_json(failed_path, {})
+      if failed.pop(key, None) is not None:
+        write_json(failed_path, failed)
+
+  def one_job(k: int, run, seed: int) -> Optional[str]:
+    """Runs or skips one job; returns its result category (None: dry run or cancelled)."""
     key = "%s/seed_%d" % (run.name, seed)
     workdir = os.path.join(sweep_dir, run.name, "seed_%d" % seed)
     argv = run.train_flags(seed, budget, workdir, representation_root)
     argv += ["--progress=false"] + list(extra_flags)
     head = "[%d/%d] %s" % (k, len(jobs), key)
+    if stop.is_set():
+      return None
     if is_done(workdir, budget):
       out("%s: done, skipped" % head)
-      result["skipped"].append(key)
-      continue
+      return "skipped"
     problems = sweeps.check_run(run, representation_root, check_files=not dry_run)
     if dry_run:
       out("%s: %s %s%s" % (head, TRAIN_AGENT, " ".join(argv),
                            "".join("\n    cannot run: " + p for p in problems)))
-      continue
+      return None
     start = time.time()
     if problems:
       error = {"reason": "cannot run: " + "; ".join(problems)}
@@ -108,34 +152,43 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       resuming = os.path.exists(os.path.join(workdir, "checkpoints"))
       out("%s: %s" % (head, "resuming" if resuming else "starting"))
       os.makedirs(workdir, exist_ok=True)
-      proc = launcher(argv, os.path.join(workdir, LOG_FILE))
+      log_path = os.path.join(workdir, LOG_FILE)
+      proc = launcher(argv, log_path, env) if env is not None else launcher(argv, log_path)
       summary = last_summary(proc.stdout) if proc.returncode == 0 else None
       if proc.returncode == 0 and summary and summary.get("env_steps", 0) >= budget.env_steps:
         write_json(os.path.join(workdir, DONE_FILE),
                    {"flags": argv, "budget": budget.__dict__, "summary": summary,
                     "wall_clock_s_this_call": time.time() - start})
-        failed = read_json(failed_path, {})
-        if failed.pop(key, None) is not None:
-          write_json(failed_path, failed)
+        clear_failure(key)
         out("%s: done in %.0f s (%s)" % (head, time.time() - start, _brief(summary)))
-        result["done"].append(key)
-        continue
+        return "done"
       if proc.returncode == 0:
         out("%s: stopped early at %s env steps (resumes next time)" %
             (head, summary.get("env_steps") if summary else "?"))
-        result["incomplete"].append(key)
-        continue
+        return "incomplete"
       error = {"reason": "train_agent exit code %d" % proc.returncode,
                "stderr_tail": proc.stderr[-2000:]}
     error.update({"workdir": workdir, "flags": argv, "time": time.strftime("%Y-%m-%d %H:%M:%S")})
-    os.makedirs(sweep_dir, exist_ok=True)
-    failed = read_json(failed_path, {})
-    failed[key] = error
-    write_json(failed_path, failed)
+    record_failure(key, error)
     out("%s: FAILED (%s), see %s" % (head, error["reason"].splitlines()[0][:200], failed_path))
-    result["failed"].append(key)
     if stop_on_error:
-      break
+      stop.set()
+    return "failed"
+
+  keys = ["%s/seed_%d" % (run.name, seed) for run, seed in jobs]
+  if parallel == 1:
+    outcomes = []
+    for k, (run, seed) in enumerate(jobs, 1):
+      outcomes.append(one_job(k, run, seed))
+      if stop.is_set():
+        break
+  else:
+    with concurrent.futures.ThreadPoolExecutor(max_workers=parallel) as pool:
+      futures = [pool.submit(one_job, k, run, seed) for k, (run, seed) in enumerate(jobs, 1)]
+      outcomes = [f.result() for f in futures]
+  for key, outcome in zip(keys, outcomes):
+    if outcome is not None:
+      result[outcome].append(key)
   out("sweep %s: %d done, %d skipped, %d incomplete, %d failed" %
       (spec, len(result["done"]), len(result["skipped"]), len(result["incomplete"]),
        len(result["failed"])))
@@ -170,7 +223,7 @@ def main(argv):
     raise app.UsageError(str(e)) from e
   result = run_sweep(FLAGS.sweep, FLAGS.seeds, FLAGS.root, FLAGS.budget_env_steps,
                      FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
-                     FLAGS.dry_run, FLAGS.stop_on_error)
+                     FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel)
   return 1 if result["failed"] else 0
 
 
@@ -188,6 +241,8 @@ def define_flags() -> None:
   flags.DEFINE_bool("dry_run", False, "print the commands, run nothing")
   flags.DEFINE_bool("list", False, "list sweeps, slices and runs")
   flags.DEFINE_bool("stop_on_error", False, "stop at the first failed run")
+  flags.DEFINE_integer("parallel", 1, "jobs at once on this machine (they share its GPU; each "
+                       "gets 0.9/N of its memory unless XLA_PYTHON_CLIENT_MEM_FRACTION is set)")
 
 
 if __name__ == "__main__":

@@ -102,3 +102,27 @@ def test_dry_run_launches_nothing(tmp_path):
   assert lines[0].startswith("sweep scheduling:8: 2 runs x 2 seeds = 4 jobs")
   assert sum("--representation_size=4" in l for l in lines) == 4
   assert not os.listdir(str(tmp_path))
+
+
+def test_parallel_jobs_run_at_once_with_a_memory_share(tmp_path, monkeypatch):
+  import threading  # pylint: disable=import-outside-toplevel
+  monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION", raising=False)
+  monkeypatch.delenv("XLA_PYTHON_CLIENT_PREALLOCATE", raising=False)
+  both_in_flight = threading.Barrier(2, timeout=30)  # breaks (BrokenBarrierError) if serial
+  seen = []
+
+  def launcher(argv, log_path, env):
+    seen.append(env["XLA_PYTHON_CLIENT_MEM_FRACTION"])
+    both_in_flight.wait()
+    return subprocess.CompletedProcess(argv, 0, stdout=json.dumps({"env_steps": TOY_STEPS}),
+                                       stderr="")
+
+  result = run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=launcher, parallel=2)
+  assert sorted(result["done"]) == ["point_mass-sacq_improved/seed_0",
+                                    "point_mass-uniform/seed_0"]
+  assert seen == ["0.450", "0.450"]
+  # Finished jobs are skipped in parallel mode too.
+  result = run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=_never, parallel=2)
+  assert len(result["skipped"]) == 2
+  with pytest.raises(ValueError, match="parallel"):
+    run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=_never, parallel=0)
