@@ -133,6 +133,7 @@ class Representation:
   def __post_init__(self):
     object.__setattr__(self, "_init_jit", jax.jit(self.init_fn))
     object.__setattr__(self, "_encode_full_jit", jax.jit(self.encode_fn))
+    object.__setattr__(self, "_outputs_jit", jax.jit(self.outputs_fn))
     if self.selection is not None:
       idx = jnp.asarray(self.selection, jnp.int32)
       object.__setattr__(self, "_encode_jit",
@@ -161,8 +162,10 @@ class Representation:
     return self.loss_fn(params, batch, rng)
 
   def outputs(self, params: Params, batch: Batch, rng: jax.Array) -> Dict[str, jax.Array]:
-    """Intermediate arrays (reconstructions, masks, keypoints) for figures."""
-    return self.outputs_fn(params, batch, rng)
+    """Intermediate arrays (reconstructions, masks, keypoints) for figures (jitted: MONet op by
+    op took 4.4 s per 16 frames on CPU against 2.5 s jitted, and did not finish its H100
+    evaluation in the 45 s its call had left)."""
+    return self._outputs_jit(params, batch, rng)
 
   def optimizer(self) -> optax.GradientTransformation:
     return self.optimizer_fn()
