@@ -63,7 +63,7 @@ for stage in $STAGES; do
       wait_all "${pids[@]}"
       for task in ${TASKS:-lift}; do
         echo "== $task"; tail -2 "$RUNS/agent_$task/chunks.csv"
-        grep -E "\"(success_rate|main_return|env_steps)\"" "$RUNS/agent_$task/eval_final.json"
+        grep -E "\"(success_rate|success_any_rate|success_tail_rate|final_main_reward|main_return|env_steps)\"" "$RUNS/agent_$task/eval_final.json"
       done ;;
     dataset)
       timeout ${DS_TIMEOUT:-200} python3 experiments/generate_dataset.py --out_dir="$RUNS/dataset" \

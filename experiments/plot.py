@@ -117,11 +117,16 @@ def plot(data, sweep: sweeps.Sweep, out: str, metric: str) -> List[str]:
       _aggregate(axes[i][-1], data, layout, cols, lines, colours, metric)
   fig.suptitle("%s (median, IQR over seeds; legend: seeds)" % (layout.title or sweep.name),
                fontsize=10)
+  return save_figure(fig, out, dpi=130)
+
+
+def save_figure(fig, out: str, dpi: int = 130) -> List[str]:
+  """Writes <out>.png and <out>.pdf (making the folder), closes the figure, returns the paths."""
   fig.tight_layout()
   os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
   paths = [out + ".png", out + ".pdf"]
   for path in paths:
-    fig.savefig(path, dpi=130)
+    fig.savefig(path, dpi=dpi)
   plt.close(fig)
   return paths
 

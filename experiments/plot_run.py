@@ -11,6 +11,7 @@ written when train_agent ran with --eval_every_chunks). Labels default to the ta
 import csv
 import json
 import os
+import sys
 from typing import Dict, List
 
 import matplotlib
@@ -18,6 +19,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  pylint: disable=wrong-import-position
 import numpy as np  # noqa: E402  pylint: disable=wrong-import-position
 from absl import app, flags  # noqa: E402  pylint: disable=wrong-import-position
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if HERE not in sys.path:
+  sys.path.insert(0, HERE)
+from plot import save_figure  # noqa: E402  pylint: disable=wrong-import-position
 
 FLAGS = flags.FLAGS
 CURVES = (("episodes.csv", "success", "training episodes: success at end", "-"),
@@ -70,13 +76,7 @@ def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> L
   axes[0].legend(fontsize=7, loc="upper left")
   if title:
     axes[0].set_title(title, fontsize=9)
-  fig.tight_layout()
-  os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-  paths = [out + ".png", out + ".pdf"]
-  for p in paths:
-    fig.savefig(p, dpi=120)
-  plt.close(fig)
-  return paths
+  return save_figure(fig, out, dpi=120)
 
 
 def main(argv):

@@ -6,7 +6,8 @@ from typing import Dict, Optional, Sequence
 
 
 CHUNK_COLUMNS = ("env_steps", "wall_clock_s", "num_updates", "perf/env_steps_per_s",
-                 "perf/updates_per_s", "eval/success", "eval/main_return")
+                 "perf/updates_per_s", "eval/success", "eval/main_return", "eval/success_any",
+                 "eval/success_tail", "eval/final_main_reward")
 
 
 def _open_csv(path: str, columns: Sequence[str]):

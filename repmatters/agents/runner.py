@@ -47,6 +47,8 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
         "returns_all_tasks": {n: float(v) for n, v in zip(task_names, results["returns"][row])},
         "success": float(results["success"][row]),
         "success_any": float(results["success_any"][row]),
+        "success_tail": float(results["success_tail"][row]),
+        "final_main_reward": float(results["final_main_reward"][row]),
     }
   main = task_names[main_task]
   if main in out["tasks"]:
@@ -54,6 +56,8 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
     out["success_rate"] = out["tasks"][main]["success"]
     out["success_any_rate"] = out["tasks"][main]["success_any"]
     out["main_return"] = out["tasks"][main]["return"]
+    out["success_tail_rate"] = out["tasks"][main]["success_tail"]
+    out["final_main_reward"] = out["tasks"][main]["final_main_reward"]
   return out
 
 
@@ -117,6 +121,9 @@ def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
         ev = evaluation_summary(results, trainer.task_names, trainer.inputs.main_task)
         rates["eval/success"] = ev["success_rate"]
         rates["eval/main_return"] = ev["main_return"]
+        rates["eval/success_any"] = ev["success_any_rate"]
+        rates["eval/success_tail"] = ev["success_tail_rate"]
+        rates["eval/final_main_reward"] = ev["final_main_reward"]
       log.write(summary, elapsed(), rates)
       if bar is not None:
         bar.update(int(summary["env_steps"]) - steps_before)

@@ -258,7 +258,10 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     """Greedy (mean action) episodes of each listed task's policy, `num_envs_per_task` each.
 
     Returns per listed task t: 'returns' [T, K] mean episode return of every task under policy t,
-    'success' [T] main-task success at the episode's last step, 'success_any' [T] at any step;
+    'success' [T] main-task success at the episode's last step, 'success_any' [T] at any step,
+    'success_tail' [T] the fraction of the last 10% of steps with main-task success,
+    'final_main_reward' [T] the main-task reward at the last step (a policy that hovers at a
+    saturating reward's threshold shows a final reward near 1 with a low 'success');
     with record_frames, 'frames' [E, C, H, W, 3] of the first env of the first listed task.
     """
     task_ids = jnp.asarray(tuple(range(num_tasks)) if tasks is None else tuple(tasks), jnp.int32)
@@ -268,8 +271,11 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     env_state = env_reset(jax.random.split(key, total))
     params, norm = policy_params, normalizer
 
-    def step(carry, _):
-      env_state, alive, returns, success, success_any = carry
+    main = inputs.main_task
+    tail_start = episode_length - max(1, episode_length // 10)
+
+    def step(carry, t):
+      env_state, alive, returns, success, success_any, tail, final_reward = carry
       agent_obs = _sanitize(observe(env_state.obs))
       mean, _ = learner.policy_apply(params, norm, agent_obs)
       action = jnp.clip(_select_head(mean, intention), -1.0, 1.0)
@@ -280,17 +286,22 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       returns = returns + alive[:, None] * rewards
       success = jnp.where(alive > 0, s, success)
       success_any = jnp.maximum(success_any, alive * s)
+      tail = tail + jnp.where(t >= tail_start, alive * s, 0.0)
+      final_reward = jnp.where(alive > 0, rewards[:, main], final_reward)
       alive = alive * (1.0 - done.astype(jnp.float32))
       frame = env_state.obs["images"][0] if record_frames else None
-      return (stepped, alive, returns, success, success_any), frame
+      return (stepped, alive, returns, success, success_any, tail, final_reward), frame
 
-    carry = (env_state, jnp.ones((total,)), jnp.zeros((total, num_tasks)), jnp.zeros((total,)),
-             jnp.zeros((total,)))
-    (_, _, returns, success, success_any), frames = jax.lax.scan(
-        step, carry, None, length=episode_length)
+    zeros = jnp.zeros((total,))
+    carry = (env_state, jnp.ones((total,)), jnp.zeros((total, num_tasks)), zeros, zeros, zeros,
+             zeros)
+    (_, _, returns, success, success_any, tail, final_reward), frames = jax.lax.scan(
+        step, carry, jnp.arange(episode_length))
     per_task = lambda x: jnp.mean(x.reshape((num_listed, num_envs_per_task) + x.shape[1:]), 1)
     out = {"tasks": task_ids, "returns": per_task(returns), "success": per_task(success),
-           "success_any": per_task(success_any)}
+           "success_any": per_task(success_any),
+           "success_tail": per_task(tail / (episode_length - tail_start)),
+           "final_main_reward": per_task(final_reward)}
     if record_frames:
       out["frames"] = frames
     return out

@@ -80,5 +80,6 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
   assert set(result["tasks"]) == {"near", "right", "reach"}
   assert 0.0 <= result["success_rate"] <= 1.0
   for task in result["tasks"].values():
-    assert set(task) == {"return", "returns_all_tasks", "success", "success_any"}
+    assert set(task) == {"return", "returns_all_tasks", "success", "success_any", "success_tail",
+                         "final_main_reward"}
   assert os.path.getsize(gif) > 0

@@ -1,0 +1,49 @@
+"""Greedy evaluation statistics on an env whose success is scripted by the step count."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from repmatters.agents import train as train_lib
+from repmatters.agents.config import Config
+from repmatters.agents.point_mass import PointMass
+
+TINY = Config(policy_torso_size=8, policy_head_size=8, critic_torso_size=8, critic_head_size=8,
+              num_envs=2, unroll_length=2, updates_per_iteration=1, iterations_per_chunk=1,
+              batch_size=2, num_samples=2, replay_capacity=64, min_replay_steps=8,
+              switch_every=4, scheduler="uniform")
+
+
+class ScriptedSuccess(PointMass):
+  """Success (and the main 'reach' reward) is 1 exactly on steps k with k % 4 == 0."""
+
+  def step(self, state, action):
+    stepped = super().step(state, action)
+    k = stepped.info["step"]
+    s = (k % 4 == 0).astype(jnp.float32)
+    rewards = stepped.rewards.at[2].set(0.5 + 0.5 * s)  # main reward 1 on success, else 0.5
+    return stepped.replace(rewards=rewards, reward=rewards[2],
+                           info={"step": k, "success": s})
+
+
+def test_success_at_end_any_tail_and_final_reward():
+  # 40 steps: the tail is the last 4 steps (k = 37..40); only k = 40 succeeds there.
+  trainer = train_lib.make_train(TINY, ScriptedSuccess(episode_length=40))
+  state = trainer.init(jax.random.PRNGKey(0))
+  out = jax.device_get(trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                                        jax.random.PRNGKey(1), num_envs_per_task=3))
+  np.testing.assert_array_equal(out["tasks"], [0, 1, 2])
+  np.testing.assert_allclose(out["success"], 1.0)
+  np.testing.assert_allclose(out["success_any"], 1.0)
+  np.testing.assert_allclose(out["success_tail"], 0.25)
+  np.testing.assert_allclose(out["final_main_reward"], 1.0)
+  # 38 steps: the episode ends on k = 38 (no success); the tail (38 // 10 = 3 steps, k = 36..38)
+  # holds one success, k = 36.
+  trainer = train_lib.make_train(TINY, ScriptedSuccess(episode_length=38))
+  state = trainer.init(jax.random.PRNGKey(0))
+  out = jax.device_get(trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                                        jax.random.PRNGKey(1), num_envs_per_task=2))
+  np.testing.assert_allclose(out["success"], 0.0)
+  np.testing.assert_allclose(out["success_any"], 1.0)
+  np.testing.assert_allclose(out["success_tail"], 1.0 / 3.0, rtol=1e-6)
+  np.testing.assert_allclose(out["final_main_reward"], 0.5)
