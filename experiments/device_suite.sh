@@ -75,7 +75,8 @@ for stage in $STAGES; do
         XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${REP_S:-300} + 150 )) \
           python3 experiments/train_representation.py --model=$model --size=${REP_SIZE:-full} \
           --dataset_dir="$RUNS/dataset" --workdir="$RUNS/rep_$model" --steps=${REP_STEPS:-1000000} \
-          --stop_after_s=${REP_S:-300} --figure_every=${REP_FIGURE_EVERY:-5000} ${REP_FLAGS:-} \
+          --stop_after_s=${REP_S:-300} --figure_every=${REP_FIGURE_EVERY:-5000} \
+          --steps_per_call=${REP_STEPS_PER_CALL:-10} ${REP_FLAGS:-} \
           > "$RUNS/rep_$model.log" 2>&1 &
         pids+=($!)
       done

@@ -53,6 +53,9 @@ _CHECKPOINT_EVERY_S = flags.DEFINE_float("checkpoint_every_s", 120.0,
                                          "Seconds between checkpoints (also).")
 _STOP_AFTER_S = flags.DEFINE_float("stop_after_s", 0.0,
                                    "Checkpoint and stop after this many seconds (0: never).")
+_STEPS_PER_CALL = flags.DEFINE_integer(
+    "steps_per_call", 1, "Optimiser steps per jitted call (a lax.scan over that many batches, "
+    "rendered together; speeds up small models).")
 _SELECTION_SAMPLES = flags.DEFINE_integer("selection_samples", 2048,
                                           "Frames used to choose Small / Medium dims.")
 
@@ -161,9 +164,12 @@ def main(argv):
   workdir = os.path.abspath(_WORKDIR.value)
   os.makedirs(workdir, exist_ok=True)
 
+  per_call = _STEPS_PER_CALL.value
+  if per_call < 1:
+    raise app.UsageError("--steps_per_call must be >= 1, got %d" % per_call)
   source = sources.make_source(_DATASET_DIR.value, image_size=_IMAGE_SIZE.value,
-                               batch_size=batch_size, pairs=rep.paired, seed=_SEED.value,
-                               camera=_CAMERA.value, split="train")
+                               batch_size=batch_size * per_call, pairs=rep.paired,
+                               seed=_SEED.value, camera=_CAMERA.value, split="train")
   eval_source = sources.make_source(_DATASET_DIR.value, image_size=_IMAGE_SIZE.value,
                                     batch_size=min(batch_size, 16), pairs=rep.paired,
                                     seed=_SEED.value, camera=_CAMERA.value, split="eval")
@@ -188,22 +194,30 @@ def main(argv):
 
   start = int(jax.device_get(state.step))
   if rep.trainable and start < _STEPS.value:
-    step_fn = train.make_train_step(rep)
-    state, put_batch = train.data_parallel(state, _NUM_DEVICES.value)
-    frames_per_batch = batch_size * (2 if rep.paired else 1)
+    single_step = train.make_train_step(rep)
+    multi_step = train.make_train_steps(rep, per_call) if per_call > 1 else None
+    state, put_single = train.data_parallel(state, _NUM_DEVICES.value)
+    _, put_stacked = train.data_parallel(state, _NUM_DEVICES.value, batch_axis=1)
+    frames_per_step = batch_size * (2 if rep.paired else 1)
     bar = tqdm.tqdm(total=_STEPS.value, initial=start, desc=f"{name}/{size}", unit="step")
     log = CsvLog(os.path.join(workdir, "log.csv"))
     t_start = t_last = t_ckpt = time.time()
     wall_before = float(meta.get("train_wall_s", 0.0))
-    n_last = start
-    for step in range(start, _STEPS.value):
-      batch = put_batch(train.device_batch(next(source)))
-      state, m = step_fn(state, batch)
-      done = step + 1
-      if done % _LOG_EVERY.value == 0 or done == _STEPS.value:
+    n_last = done = start
+    crossed = lambda every, before, after: after // every > before // every
+    while done < _STEPS.value:
+      frames = train.device_batch(next(source))
+      if multi_step is not None and _STEPS.value - done >= per_call:
+        state, m = multi_step(state, put_stacked(train.stack_batches(frames, per_call)))
+        n = per_call
+      else:  # one step (also the last steps when fewer than --steps_per_call are left)
+        state, m = single_step(state, put_single({k: v[:batch_size] for k, v in frames.items()}))
+        n = 1
+      before, done = done, done + n
+      if crossed(_LOG_EVERY.value, before, done) or done == _STEPS.value:
         m = jax.device_get(m)
         now = time.time()
-        rate = (done - n_last) * frames_per_batch / max(now - t_last, 1e-9)
+        rate = (done - n_last) * frames_per_step / max(now - t_last, 1e-9)
         t_last, n_last = now, done
         for k, v in m.items():
           writer.add_scalar(f"train/{k}", float(v), done)
@@ -211,17 +225,17 @@ def main(argv):
         log.write({"step": done, "wall_s": wall_before + now - t_start, "images_per_s": rate,
                    **{k: float(v) for k, v in m.items()}})
         bar.set_postfix(loss=f"{float(m['loss']):.4g}", img_s=f"{rate:.0f}")
-      if done % _FIGURE_EVERY.value == 0:
+      if crossed(_FIGURE_EVERY.value, before, done):
         write_figure(rep, state.params, figure_batch, done, writer)
       now = time.time()
       out_of_time = _STOP_AFTER_S.value > 0 and now - t_start >= _STOP_AFTER_S.value
-      due = (done % _CHECKPOINT_EVERY.value == 0
+      due = (crossed(_CHECKPOINT_EVERY.value, before, done)
              or now - t_ckpt >= _CHECKPOINT_EVERY_S.value)
       meta["train_wall_s"] = wall_before + now - t_start
       if due and done < _STEPS.value:
         ckpt.save(state, meta)
         t_ckpt = now
-      bar.update(1)
+      bar.update(n)
       if out_of_time and done < _STEPS.value:
         print(f"\n{name}/{size}: time budget reached after {now - t_start:.0f} s at step {done} "
               f"of {_STEPS.value}; rerun on {workdir} to resume")

@@ -58,6 +58,35 @@ def make_train_step(rep: interface.Representation):
   return jax.jit(step_fn, donate_argnums=(0,))
 
 
+def make_train_steps(rep: interface.Representation, num_steps: int):
+  """-> jitted (state, batches) -> (state, metrics of the last step): `num_steps` optimiser steps
+  in one call (a lax.scan), batches stacked on a leading axis ([K, B, ...]).
+
+  Equal to `num_steps` calls of make_train_step's function; small models (the VAEs at batch 16)
+  otherwise spend most of a step in Python and dispatch.
+  """
+  if num_steps < 1:
+    raise ValueError("num_steps must be >= 1, got %d" % num_steps)
+  single = make_train_step(rep)
+
+  def steps_fn(state: TrainState, batches) -> Tuple[TrainState, Dict[str, jax.Array]]:
+    state, metrics = jax.lax.scan(lambda s, b: single(s, b), state, batches)
+    return state, jax.tree.map(lambda m: m[-1], metrics)
+
+  return jax.jit(steps_fn, donate_argnums=(0,))
+
+
+def stack_batches(batch: Mapping[str, jax.Array], num_steps: int) -> Dict[str, jax.Array]:
+  """A batch of K * B frames -> the same frames as K batches: [K * B, ...] -> [K, B, ...]."""
+  out = {}
+  for k, v in batch.items():
+    if v.shape[0] % num_steps:
+      raise ValueError("batch %r of %d frames does not split into %d steps"
+                       % (k, v.shape[0], num_steps))
+    out[k] = v.reshape((num_steps, v.shape[0] // num_steps) + v.shape[1:])
+  return out
+
+
 def device_batch(batch: Mapping[str, Any], keys=("images", "source", "target")) -> Dict[str, jax.Array]:
   """The image arrays of a source batch as jax arrays (other keys are dropped)."""
   return {k: jnp.asarray(batch[k]) for k in keys if k in batch}
@@ -137,13 +166,14 @@ def load_representation(workdir: str, size: Optional[str] = None, step: Optional
   return rep, state.params
 
 
-def data_parallel(state: TrainState, num_devices: int):
+def data_parallel(state: TrainState, num_devices: int, batch_axis: int = 0):
   """(replicated state, put_batch) for data-parallel training over `num_devices` local devices.
 
-  The state (params, optimiser state, rng) is replicated and every batch is split along its first
-  axis over a 1-D mesh (axis 'batch', `agents.sharding.make_mesh`); the jitted train step is then
-  partitioned by XLA, which turns the batch-mean loss's gradients into an all-reduce. With one
-  device both are the identity.
+  The state (params, optimiser state, rng) is replicated and every batch is split along its
+  `batch_axis` (1 for make_train_steps' stacked [K, B, ...] batches) over a 1-D mesh (axis
+  'batch', `agents.sharding.make_mesh`); the jitted train step is then partitioned by XLA, which
+  turns the batch-mean loss's gradients into an all-reduce. With one device both are the
+  identity.
   """
   from jax.sharding import NamedSharding, PartitionSpec  # pylint: disable=import-outside-toplevel
   from repmatters.agents import sharding  # pylint: disable=import-outside-toplevel
@@ -152,13 +182,13 @@ def data_parallel(state: TrainState, num_devices: int):
     return state, lambda batch: batch
   mesh = sharding.make_mesh(n)
   replicated = NamedSharding(mesh, PartitionSpec())
-  split = NamedSharding(mesh, PartitionSpec(sharding.AXIS))
+  split = NamedSharding(mesh, PartitionSpec(*([None] * batch_axis + [sharding.AXIS])))
 
   def put_batch(batch):
     for k, v in batch.items():
-      if v.shape[0] % n:
+      if v.shape[batch_axis] % n:
         raise ValueError("batch %r of %d is not divisible by num_devices=%d"
-                         % (k, v.shape[0], n))
+                         % (k, v.shape[batch_axis], n))
     return {k: jax.device_put(v, split) for k, v in batch.items()}
 
   return jax.device_put(state, replicated), put_batch

@@ -78,3 +78,16 @@ def test_time_budget_stops_checkpoints_and_logs(tmp_path):
     rows = [line.strip().split(",") for line in f]
   assert [r[0] for r in rows[1:]] == ["1", "2"]
   assert float(rows[2][1]) >= float(rows[1][1])  # wall-clock carries over the resume
+
+
+def test_steps_per_call_reaches_the_exact_step_count(tmp_path):
+  """5 steps at 2 per call: two scanned calls and one single step, checkpoints at 2 and 4."""
+  workdir = str(tmp_path / "vae")
+  out = run("train_representation.py", "--model=beta_vae_entangled", "--size=small",
+            f"--workdir={workdir}", "--image_size=16", "--batch_size=2", "--steps=5",
+            "--steps_per_call=2", "--log_every=2", "--figure_every=1000", "--checkpoint_every=2")
+  assert "step 5," in out
+  ckpts = os.path.join(workdir, "checkpoints")
+  assert sorted(int(s) for s in os.listdir(ckpts) if s.isdigit())[-1] == 5
+  with open(os.path.join(workdir, "log.csv")) as f:
+    assert [line.split(",")[0] for line in f][1:] == ["2", "4", "5"]
