@@ -8,6 +8,9 @@ Each (run, seed) trains in its own subprocess in <root>/<sweep>/<run>/seed_<k>. 
 gets a DONE file (JSON: flags, budget, final summary) and is skipped later unless the budget
 grew; an interrupted one resumes from its checkpoint (train_agent resumes on the same workdir).
 Failures go to <root>/<sweep>/failed.json and the sweep goes on unless --stop_on_error.
+--parallel=N runs N jobs at once on this machine's GPU; start the CUDA MPS daemon first
+(`nvidia-cuda-mps-control -d`) so their kernels overlap (measured on an H100, BUILD_NOTES.md:
+three 256-env MPO runs gave 21k env-steps/s together against 14.8k for one alone).
 """
 
 import concurrent.futures
