@@ -30,17 +30,23 @@ import sweeps  # noqa: E402  pylint: disable=wrong-import-position
 FLAGS = flags.FLAGS
 
 
+def read_columns(path: str, names: List[str]) -> Dict[str, np.ndarray]:
+  """Columns of a CSV as float arrays, rows with an empty value in any of `names` dropped;
+  {} for a missing file or no complete row."""
+  if not os.path.exists(path):
+    return {}
+  with open(path) as f:
+    rows = [r for r in csv.DictReader(f) if all(r.get(n) not in (None, "") for n in names)]
+  return {n: np.array([float(r[n]) for r in rows]) for n in names} if rows else {}
+
+
 def read_curve(path: str, metric: str) -> Optional[Tuple[np.ndarray, np.ndarray]]:
   """(env_steps, metric) of one episodes.csv, sorted by env steps; None if empty."""
-  with open(path) as f:
-    rows = list(csv.DictReader(f))
-  rows = [r for r in rows if r.get(metric) not in (None, "")]
-  if not rows:
+  cols = read_columns(path, ["env_steps", metric])
+  if not cols:
     return None
-  x = np.array([float(r["env_steps"]) for r in rows])
-  y = np.array([float(r[metric]) for r in rows])
-  order = np.argsort(x, kind="stable")
-  return x[order], y[order]
+  order = np.argsort(cols["env_steps"], kind="stable")
+  return cols["env_steps"][order], cols[metric][order]
 
 
 def seed_stats(curves: List[Tuple[np.ndarray, np.ndarray]], points: int) -> Dict[str, np.ndarray]:

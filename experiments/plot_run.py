@@ -8,36 +8,25 @@ of the acting envs, scheduler on) and greedy main-task evaluation success (chunk
 written when train_agent ran with --eval_every_chunks). Labels default to the task names.
 """
 
-import csv
 import json
 import os
 import sys
-from typing import Dict, List
+from typing import List
 
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  pylint: disable=wrong-import-position
-import numpy as np  # noqa: E402  pylint: disable=wrong-import-position
 from absl import app, flags  # noqa: E402  pylint: disable=wrong-import-position
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
   sys.path.insert(0, HERE)
-from plot import save_figure  # noqa: E402  pylint: disable=wrong-import-position
+from plot import read_columns, save_figure  # noqa: E402  pylint: disable=wrong-import-position
 
 FLAGS = flags.FLAGS
 CURVES = (("episodes.csv", "success", "training episodes: success at end", "-"),
           ("episodes.csv", "success_any", "training episodes: success at any step", ":"),
           ("chunks.csv", "eval/success", "greedy evaluation: success at end", "--"))
-
-
-def read_columns(path: str, names: List[str]) -> Dict[str, np.ndarray]:
-  """Columns of a CSV as float arrays, rows with an empty value in any of `names` dropped."""
-  if not os.path.exists(path):
-    return {}
-  with open(path) as f:
-    rows = [r for r in csv.DictReader(f) if all(r.get(n) not in (None, "") for n in names)]
-  return {n: np.array([float(r[n]) for r in rows]) for n in names} if rows else {}
 
 
 def run_label(workdir: str) -> str:

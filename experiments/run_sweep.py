@@ -76,6 +76,10 @@ def is_done(workdir: str, budget: sweeps.Budget) -> bool:
   return bool(done) and done.get("summary", {}).get("env_steps", 0) >= budget.env_steps
 
 
+def job_key(run, seed: int) -> str:
+  return "%s/seed_%d" % (run.name, seed)
+
+
 def job_environment(parallel: int) -> Optional[Dict[str, str]]:
   """None (inherit) for one job at a time; else a GPU memory share per job.
 
@@ -133,7 +137,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
 
   def one_job(k: int, run, seed: int) -> Optional[str]:
     """Runs or skips one job; returns its result category (None: dry run or cancelled)."""
-    key = "%s/seed_%d" % (run.name, seed)
+    key = job_key(run, seed)
     workdir = os.path.join(sweep_dir, run.name, "seed_%d" % seed)
     argv = run.train_flags(seed, budget, workdir, representation_root)
     argv += ["--progress=false"] + list(extra_flags)
@@ -156,7 +160,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       out("%s: %s" % (head, "resuming" if resuming else "starting"))
       os.makedirs(workdir, exist_ok=True)
       log_path = os.path.join(workdir, LOG_FILE)
-      proc = launcher(argv, log_path, env) if env is not None else launcher(argv, log_path)
+      proc = launcher(argv, log_path, env)
       summary = last_summary(proc.stdout) if proc.returncode == 0 else None
       if proc.returncode == 0 and summary and summary.get("env_steps", 0) >= budget.env_steps:
         write_json(os.path.join(workdir, DONE_FILE),
@@ -178,7 +182,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       stop.set()
     return "failed"
 
-  keys = ["%s/seed_%d" % (run.name, seed) for run, seed in jobs]
+  keys = [job_key(run, seed) for run, seed in jobs]
   if parallel == 1:
     outcomes = []
     for k, (run, seed) in enumerate(jobs, 1):

@@ -196,8 +196,7 @@ def main(argv):
   if rep.trainable and start < _STEPS.value:
     single_step = train.make_train_step(rep)
     multi_step = train.make_train_steps(rep, per_call) if per_call > 1 else None
-    state, put_single = train.data_parallel(state, _NUM_DEVICES.value)
-    _, put_stacked = train.data_parallel(state, _NUM_DEVICES.value, batch_axis=1)
+    state, put_batch = train.data_parallel(state, _NUM_DEVICES.value)
     frames_per_step = batch_size * (2 if rep.paired else 1)
     bar = tqdm.tqdm(total=_STEPS.value, initial=start, desc=f"{name}/{size}", unit="step")
     log = CsvLog(os.path.join(workdir, "log.csv"))
@@ -208,10 +207,10 @@ def main(argv):
     while done < _STEPS.value:
       frames = train.device_batch(next(source))
       if multi_step is not None and _STEPS.value - done >= per_call:
-        state, m = multi_step(state, put_stacked(train.stack_batches(frames, per_call)))
+        state, m = multi_step(state, put_batch(train.stack_batches(frames, per_call), batch_axis=1))
         n = per_call
       else:  # one step (also the last steps when fewer than --steps_per_call are left)
-        state, m = single_step(state, put_single({k: v[:batch_size] for k, v in frames.items()}))
+        state, m = single_step(state, put_batch({k: v[:batch_size] for k, v in frames.items()}))
         n = 1
       before, done = done, done + n
       if crossed(_LOG_EVERY.value, before, done) or done == _STEPS.value:

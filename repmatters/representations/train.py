@@ -166,25 +166,25 @@ def load_representation(workdir: str, size: Optional[str] = None, step: Optional
   return rep, state.params
 
 
-def data_parallel(state: TrainState, num_devices: int, batch_axis: int = 0):
+def data_parallel(state: TrainState, num_devices: int):
   """(replicated state, put_batch) for data-parallel training over `num_devices` local devices.
 
-  The state (params, optimiser state, rng) is replicated and every batch is split along its
-  `batch_axis` (1 for make_train_steps' stacked [K, B, ...] batches) over a 1-D mesh (axis
-  'batch', `agents.sharding.make_mesh`); the jitted train step is then partitioned by XLA, which
-  turns the batch-mean loss's gradients into an all-reduce. With one device both are the
-  identity.
+  The state (params, optimiser state, rng) is replicated and `put_batch(batch, batch_axis=0)`
+  splits every array of a batch along `batch_axis` (1 for make_train_steps' stacked
+  [K, B, ...] batches) over a 1-D mesh (axis 'batch', `agents.sharding.make_mesh`); the jitted
+  train step is then partitioned by XLA, which turns the batch-mean loss's gradients into an
+  all-reduce. With one device both are the identity.
   """
   from jax.sharding import NamedSharding, PartitionSpec  # pylint: disable=import-outside-toplevel
   from repmatters.agents import sharding  # pylint: disable=import-outside-toplevel
   n = sharding.resolve_num_devices(num_devices)
   if n == 1:
-    return state, lambda batch: batch
+    return state, lambda batch, batch_axis=0: batch
   mesh = sharding.make_mesh(n)
   replicated = NamedSharding(mesh, PartitionSpec())
-  split = NamedSharding(mesh, PartitionSpec(*([None] * batch_axis + [sharding.AXIS])))
 
-  def put_batch(batch):
+  def put_batch(batch, batch_axis: int = 0):
+    split = NamedSharding(mesh, PartitionSpec(*([None] * batch_axis + [sharding.AXIS])))
     for k, v in batch.items():
       if v.shape[batch_axis] % n:
         raise ValueError("batch %r of %d is not divisible by num_devices=%d"

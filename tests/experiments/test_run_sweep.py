@@ -13,7 +13,7 @@ run_sweep = load("run_sweep")
 TOY_STEPS = 512  # the toy sweep's budget: two chunks of 256 env steps
 
 
-def _never(argv, log_path):
+def _never(argv, log_path, env=None):
   raise AssertionError("launched %s" % argv)
 
 
@@ -58,7 +58,7 @@ def test_toy_sweep_finishes_resumes_and_skips(tmp_path, monkeypatch):
 def _fake(returncodes, steps):
   calls = []
 
-  def launcher(argv, log_path):
+  def launcher(argv, log_path, env=None):
     calls.append(argv)
     code = returncodes[len(calls) - 1]
     out = json.dumps({"env_steps": steps}) if code == 0 else ""
