@@ -8,7 +8,9 @@ Reports (JSON at --output, default <workdir>/eval_<size>.json, and a table):
   Transporter keypoint distance to each object's projected centre (pixels at
   --keypoint_image_size, default the model's) and the fraction within 2 px,
   MIG and DCI of the full embedding (and of the selected dims) against the
-  ground-truth factors. Data: --dataset_dir (default: the one trained on) split 'test'.
+  ground-truth factors an image determines (data.states.identifiable_factors: cube
+  and TCP yaws modulo their symmetry instead of quaternions; MIG over the 29 raw
+  factors as mig_<tag>_raw). Data: --dataset_dir (default: the one trained on) split 'test'.
 """
 
 import json
@@ -22,6 +24,7 @@ from absl import logging
 import jax
 import numpy as np
 
+from repmatters.data import states
 from repmatters.representations import metrics
 from repmatters.representations import sources
 from repmatters.representations import train
@@ -71,9 +74,12 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0)
       out = jax.device_get(rep.outputs(params, train.device_batch(b), rng))
       mse.append(float(np.mean((out["reconstruction"] - out["images"]) ** 2)))
   codes = np.concatenate(codes)
-  factors = np.concatenate(factors)
-  names = list(single.factor_names)
-  result = {"model": rep.name, "size": rep.size, "frames": int(len(codes)), "factor_names": names}
+  raw_factors = np.concatenate(factors)
+  # Metrics use the factors an image determines (cube yaws modulo their symmetry instead of
+  # quaternion components); MIG over the 29 raw factors is kept as mig_<tag>_raw.
+  factors, names = states.identifiable_factors(raw_factors, single.factor_names)
+  result = {"model": rep.name, "size": rep.size, "frames": int(len(codes)),
+            "factor_names": list(names), "raw_factor_names": list(single.factor_names)}
   if mse:
     result["reconstruction_mse"] = float(np.mean(mse))
   if ari:
@@ -94,6 +100,7 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0)
     m = metrics.mig(c, factors)
     dc = metrics.dci(c, factors)
     result[f"mig_{tag}"] = m["mig"]
+    result[f"mig_{tag}_raw"] = metrics.mig(c, raw_factors)["mig"]
     result[f"mig_per_factor_{tag}"] = np.asarray(m["mig_per_factor"]).tolist()
     for k in ("disentanglement", "completeness", "informativeness"):
       result[f"dci_{k}_{tag}"] = dc[k]

@@ -50,6 +50,56 @@ def factor_vector_np(f: Dict[str, np.ndarray]) -> np.ndarray:
           np.float32)
 
 
+def _quat_to_mat_np(q: np.ndarray) -> np.ndarray:
+  """Unit quaternions f[..., 4] (w x y z) -> rotation matrices f[..., 3, 3]."""
+  q = np.asarray(q, np.float64)
+  q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), 1e-12)
+  w, x, y, z = np.moveaxis(q, -1, 0)
+  return np.stack([
+      np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+      np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+      np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def _symmetric_yaw(rot: np.ndarray, period: float, cube: bool) -> np.ndarray:
+  """Yaw f[...] in [0, period) of rotations f[..., 3, 3] under the object's symmetry.
+
+  cube: the body axis nearest world z is "up" (any face may be); the yaw is that of the next
+  body axis projected on the xy plane. Otherwise (the tool, z axis down): the body x axis's yaw.
+  """
+  if cube:
+    up = np.argmax(np.abs(rot[..., 2, :]), axis=-1)                    # [...] body axis index
+    side = np.take_along_axis(rot, ((up + 1) % 3)[..., None, None].repeat(3, -2), -1)[..., 0]
+  else:
+    side = rot[..., :, 0]
+  return np.mod(np.arctan2(side[..., 1], side[..., 0]), period)
+
+
+def identifiable_factors(factors: np.ndarray, names: Sequence[str]
+                         ) -> Tuple[np.ndarray, Tuple[str, ...]]:
+  """The factors an image determines, for disentanglement metrics. f[N, K] -> f[N, K'], names.
+
+  Quaternion components are not functions of the image: q and -q are one rotation, a cube looks
+  the same after any quarter turn, the two-finger gripper after a half turn. For FACTOR_NAMES
+  factors each cube's quaternion becomes its yaw modulo 90 degrees and the TCP's its yaw modulo
+  180 (radians); positions and the gripper opening stay: 17 factors. Other factor sets (e.g. the
+  synthetic source's) are returned unchanged.
+  """
+  names = tuple(names)
+  factors = np.asarray(factors)
+  if names != FACTOR_NAMES:
+    return factors, names
+  col = {n: i for i, n in enumerate(names)}
+  quat = lambda prefix: factors[:, [col[f"{prefix}_q{a}"] for a in "wxyz"]]
+  keep = [f"{c}_{a}" for c in CUBES for a in "xyz"] + ["tcp_x", "tcp_y", "tcp_z",
+                                                        "gripper_opening"]
+  yaws = [_symmetric_yaw(_quat_to_mat_np(quat(c)), 0.5 * np.pi, True) for c in CUBES]
+  yaws.append(_symmetric_yaw(_quat_to_mat_np(quat("tcp")), np.pi, False))
+  out = np.concatenate([factors[:, [col[n] for n in keep]], np.stack(yaws, -1)], -1)
+  out_names = tuple(keep) + tuple(f"{c}_yaw_mod90" for c in CUBES) + ("tcp_yaw_mod180",)
+  return out.astype(np.float32), out_names
+
+
 def segment_table(mj_model: mujoco.MjModel) -> np.ndarray:
   """int32[ngeom + 1]: label of geom id g at index g + 1 (index 0: background, id -1)."""
   ids = scene.SceneIds(mj_model)
