@@ -9,7 +9,8 @@
 #                         embedding_range.py;
 #   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz, and
 #                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts; 8 files return).
-# Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION.
+# Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION; MPS=1
+# starts CUDA MPS for the visit (quit on exit).
 # Run on the GPU machine after `source .device/prelude.sh` (see BUILD_NOTES.md). Writes $OUT/*.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
@@ -21,6 +22,12 @@ cat "$OUT/versions.txt"
 STAGES=${STAGES:-"env experts render"}
 RUNS=${RUNS:-runs/device}
 mkdir -p "$RUNS"
+if [ "${MPS:-0}" = 1 ]; then   # CUDA MPS: concurrent processes share the GPU's SMs
+  export CUDA_MPS_PIPE_DIRECTORY=/tmp/mps_pipe CUDA_MPS_LOG_DIRECTORY=/tmp/mps_log
+  mkdir -p "$CUDA_MPS_PIPE_DIRECTORY" "$CUDA_MPS_LOG_DIRECTORY"
+  nvidia-cuda-mps-control -d && echo "MPS on"
+  trap 'echo quit | nvidia-cuda-mps-control' EXIT
+fi
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 for stage in $STAGES; do
   case $stage in
