@@ -11,6 +11,7 @@
 #                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts; 8 files return).
 # Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION; MPS=1
 # starts CUDA MPS for the visit (quit on exit).
+# An item "agents+reps" of $STAGES runs those stages at once (start MPS with MPS=1).
 # Run on the GPU machine after `source .device/prelude.sh` (see BUILD_NOTES.md). Writes $OUT/*.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
@@ -29,7 +30,8 @@ if [ "${MPS:-0}" = 1 ]; then   # CUDA MPS: concurrent processes share the GPU's 
   trap 'echo quit | nvidia-cuda-mps-control' EXIT
 fi
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
-for stage in $STAGES; do
+run_stage() {
+  local stage=$1 pids
   case $stage in
     env)
       for impl in ${IMPLS:-warp jax}; do for n in 4096 8192; do
@@ -126,5 +128,21 @@ for stage in $STAGES; do
          [ -s /tmp/ckpt.list ] && tar czf - -T /tmp/ckpt.list | split -b 15000000 - "$OUT/ckpts.tar.gz.part"
        fi)
       ls -la "$OUT" ;;
+    *) echo "unknown stage $stage" >&2; return 2 ;;
   esac
+}
+# A stage list item "a+b" runs stages a and b at once (their output goes to $RUNS/stage_<x>.log,
+# printed when both are done); items run one after another.
+for item in $STAGES; do
+  if [[ $item == *+* ]]; then
+    spids=()
+    for stage in ${item//+/ }; do
+      run_stage "$stage" > "$RUNS/stage_$stage.log" 2>&1 &
+      spids+=($!)
+    done
+    wait_all "${spids[@]}"
+    for stage in ${item//+/ }; do echo "=== stage $stage"; cat "$RUNS/stage_$stage.log"; done
+  else
+    run_stage "$item"
+  fi
 done
