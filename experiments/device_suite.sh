@@ -68,11 +68,17 @@ run_stage() {
           --workdir="$RUNS/agent_$task" --num_envs=${EVAL_ENVS:-256} --all_tasks=false \
           --output="$RUNS/agent_$task/eval_final.json" > "$RUNS/agent_${task}_eval.log" 2>&1 &
         pids+=($!)
+        XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout 150 python3 experiments/evaluate.py \
+          --workdir="$RUNS/agent_$task" --num_envs=${EVAL_ENVS:-256} --all_tasks=false --sample_actions \
+          --output="$RUNS/agent_$task/eval_final_sampled.json" > "$RUNS/agent_${task}_eval_sampled.log" 2>&1 &
+        pids+=($!)
       done
       wait_all "${pids[@]}"
       for task in ${TASKS:-lift}; do
         echo "== $task"; tail -2 "$RUNS/agent_$task/chunks.csv"
-        grep -E "\"(success_rate|success_any_rate|success_tail_rate|final_main_reward|main_return|env_steps)\"" "$RUNS/agent_$task/eval_final.json"
+        for e in eval_final eval_final_sampled; do echo "-- $e"
+          grep -E "\"(success_rate|success_any_rate|success_tail_rate|final_main_reward|main_return|env_steps)\"" "$RUNS/agent_$task/$e.json"
+        done
       done ;;
     dataset)
       timeout ${DS_TIMEOUT:-200} python3 experiments/generate_dataset.py --out_dir="$RUNS/dataset" \

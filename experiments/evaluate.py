@@ -22,6 +22,8 @@ flags.DEFINE_bool("all_tasks", True, "evaluate every task's policy, not only the
 flags.DEFINE_integer("seed", 1, "evaluation seed")
 flags.DEFINE_string("gif", "", "write a GIF of one main-task episode here (needs cameras)")
 flags.DEFINE_string("output", "", "JSON output path (default <workdir>/eval_<steps>.json)")
+flags.DEFINE_bool("sample_actions", False,
+                  "draw actions from the policy (as in training) instead of its mean")
 flags.mark_flag_as_required("workdir")
 
 
@@ -29,7 +31,8 @@ def main(argv):
   del argv
   out = runner.run_evaluation(FLAGS.workdir, num_envs=FLAGS.num_envs, all_tasks=FLAGS.all_tasks,
                               seed=FLAGS.seed, gif_path=FLAGS.gif or None,
-                              output=FLAGS.output or None)
+                              output=FLAGS.output or None,
+                              sample_actions=FLAGS.sample_actions)
   print(json.dumps(out, indent=1, sort_keys=True))
 
 

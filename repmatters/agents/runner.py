@@ -156,8 +156,10 @@ def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
 
 
 def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, seed: int = 1,
-                   gif_path: Optional[str] = None, output: Optional[str] = None) -> Dict[str, Any]:
-  """Greedy evaluation of the newest checkpoint of a workdir; writes JSON (and a GIF)."""
+                   gif_path: Optional[str] = None, output: Optional[str] = None,
+                   sample_actions: bool = False) -> Dict[str, Any]:
+  """Greedy (or, with sample_actions, stochastic) evaluation of the newest checkpoint of a
+  workdir; writes JSON (and a GIF)."""
   spec = experiment.read_spec(workdir)
   if spec is None:
     raise FileNotFoundError("no %s in %s" % (experiment.SPEC_FILE, workdir))
@@ -177,11 +179,13 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   tasks = (main,) + (others if all_tasks else ())
   start = time.time()
   results = trainer.evaluate(policy["policy_params"], policy["normalizer"], key,
-                             num_envs_per_task=num_envs, tasks=tasks, record_frames=want_frames)
+                             num_envs_per_task=num_envs, tasks=tasks, record_frames=want_frames,
+                             sample_actions=sample_actions)
   results = jax.device_get(results)
   out = evaluation_summary(results, trainer.task_names, main)
   out["env_steps"] = meta.get("env_steps")
   out["num_envs_per_task"] = num_envs
+  out["actions"] = "sampled" if sample_actions else "greedy"
   out["eval_wall_clock_s"] = time.time() - start
   if want_frames:
     write_gif(results["frames"], gif_path)

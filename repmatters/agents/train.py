@@ -254,8 +254,10 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
 
   def evaluate(policy_params: Any, normalizer: normalizer_lib.NormalizerState, key: jax.Array,
                num_envs_per_task: int = config.eval_envs,
-               tasks: Optional[Sequence[int]] = None, record_frames: bool = False):
-    """Greedy (mean action) episodes of each listed task's policy, `num_envs_per_task` each.
+               tasks: Optional[Sequence[int]] = None, record_frames: bool = False,
+               sample_actions: bool = False):
+    """Greedy (mean action) episodes of each listed task's policy, `num_envs_per_task` each
+    (with sample_actions, actions drawn from the policy as when acting in training).
 
     Returns per listed task t: 'returns' [T, K] mean episode return of every task under policy t,
     'success' [T] main-task success at the episode's last step, 'success_any' [T] at any step,
@@ -277,8 +279,12 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     def step(carry, t):
       env_state, alive, returns, success, success_any, tail, final_reward = carry
       agent_obs = _sanitize(observe(env_state.obs))
-      mean, _ = learner.policy_apply(params, norm, agent_obs)
-      action = jnp.clip(_select_head(mean, intention), -1.0, 1.0)
+      mean, std = learner.policy_apply(params, norm, agent_obs)
+      action = _select_head(mean, intention)
+      if sample_actions:
+        noise = jax.random.normal(jax.random.fold_in(key, t), action.shape)
+        action = action + _select_head(std, intention) * noise
+      action = jnp.clip(action, -1.0, 1.0)
       stepped = env_step_fn(env_state, action)
       rewards = jnp.nan_to_num(task_rewards(stepped).astype(jnp.float32))
       s = jnp.nan_to_num(stepped.info["success"].astype(jnp.float32))
@@ -316,7 +322,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       config=config, env=env, inputs=inputs, learner=learner, scheduler=scheduler,
       init=committed_init, chunk=jax.jit(chunk, donate_argnums=0),
       evaluate=jax.jit(evaluate, static_argnames=("num_envs_per_task", "tasks",
-                                                  "record_frames")),
+                                                  "record_frames", "sample_actions")),
       init_fn=init, chunk_fn=chunk)
 
 

@@ -47,3 +47,15 @@ def test_success_at_end_any_tail_and_final_reward():
   np.testing.assert_allclose(out["success_any"], 1.0)
   np.testing.assert_allclose(out["success_tail"], 1.0 / 3.0, rtol=1e-6)
   np.testing.assert_allclose(out["final_main_reward"], 0.5)
+
+
+def test_sampled_actions_follow_the_policy_noise():
+  trainer = train_lib.make_train(TINY, PointMass(episode_length=20))
+  state = trainer.init(jax.random.PRNGKey(0))
+  ev = lambda key, sample: jax.device_get(trainer.evaluate(
+      state.learner.policy_params, state.learner.normalizer, jax.random.PRNGKey(key),
+      num_envs_per_task=4, sample_actions=sample))["returns"]
+  greedy, sampled = ev(1, False), ev(1, True)
+  assert not np.allclose(greedy, sampled)           # noise of std init_std moves the episodes
+  np.testing.assert_array_equal(sampled, ev(1, True))  # same key, same episodes
+  assert not np.allclose(sampled, ev(2, True))
