@@ -4,8 +4,9 @@
 
 Per workdir, against env steps (top row) and wall-clock (bottom row): the main task's success
 at the end of training episodes and at any step (episodes.csv, the paper's measure: episodes
-of the acting envs, scheduler on) and greedy main-task evaluation success (chunks.csv,
-written when train_agent ran with --eval_every_chunks). Labels default to the task names.
+of the acting envs, scheduler on), the success of envs pinned to the main task (when trained
+with main_task_fraction > 0) and greedy main-task evaluation success (chunks.csv, written when
+train_agent ran with --eval_every_chunks). Labels default to the task names.
 """
 
 import json
@@ -26,6 +27,8 @@ from plot import read_columns, save_figure  # noqa: E402  pylint: disable=wrong-
 FLAGS = flags.FLAGS
 CURVES = (("episodes.csv", "success", "training episodes: success at end", "-"),
           ("episodes.csv", "success_any", "training episodes: success at any step", ":"),
+          ("episodes.csv", "pinned_success",
+           "envs pinned to the main task (sampled actions): success at end", "-."),
           ("chunks.csv", "eval/success", "greedy evaluation: success at end", "--"))
 
 

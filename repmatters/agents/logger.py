@@ -9,6 +9,9 @@ CHUNK_COLUMNS = ("env_steps", "wall_clock_s", "num_updates", "perf/env_steps_per
                  "perf/updates_per_s", "eval/success", "eval/main_return", "eval/success_any",
                  "eval/success_tail", "eval/final_main_reward")
 
+# Episodes of the envs pinned to the main task (config.main_task_fraction > 0), else empty.
+PINNED_COLUMNS = ("pinned_episodes", "pinned_success", "pinned_success_any")
+
 
 def _open_csv(path: str, columns: Sequence[str]):
   new_file = not os.path.exists(path) or os.path.getsize(path) == 0
@@ -25,7 +28,7 @@ class TrainLogger:
   throughput and greedy-evaluation figures of every chunk to `chunks.csv`.
 
   episodes.csv has one row per chunk in which episodes finished: env_steps, wall_clock_s,
-  episodes, success, success_any and return_<task> for every task. chunks.csv has one row per
+  episodes, success, success_any, return_<task> for every task and PINNED_COLUMNS. chunks.csv has one row per
   chunk (CHUNK_COLUMNS; eval columns empty when no evaluation ran), so the figures survive where
   tensorboardX is not installed. Both append on resume.
   """
@@ -35,7 +38,8 @@ class TrainLogger:
     self.task_names = tuple(task_names)
     self.csv_path = os.path.join(workdir, "episodes.csv")
     self.columns = (["env_steps", "wall_clock_s", "episodes", "success", "success_any"] +
-                    ["return_%s" % name for name in self.task_names])
+                    ["return_%s" % name for name in self.task_names] +
+                    list(PINNED_COLUMNS))
     self._csv_file, self._csv = _open_csv(self.csv_path, self.columns)
     self.chunks_path = os.path.join(workdir, "chunks.csv")
     self._chunks_file, self._chunks = _open_csv(self.chunks_path, CHUNK_COLUMNS)
@@ -67,6 +71,7 @@ class TrainLogger:
       row = [step, "%.3f" % wall_clock_s, int(summary["episodes"]), summary["success"],
              summary["success_any"]]
       row += [summary["return/%s" % name] for name in self.task_names]
+      row += [summary.get(k, "") for k in PINNED_COLUMNS]
       self._csv.writerow(row)
       self._csv_file.flush()
 

@@ -179,11 +179,15 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     returns = tracker.returns + rewards
     success_any = jnp.maximum(tracker.success_any, success)
     ended_f = ended.astype(jnp.float32)
+    pinned_f = ended_f * scheduler.pinned(num_envs).astype(jnp.float32)  # main task all along
     episode_stats = {
         "episodes": jnp.sum(ended_f),
         "return_sum": jnp.sum(ended_f[:, None] * returns, axis=0),  # [K]
         "success_sum": jnp.sum(ended_f * success),
         "success_any_sum": jnp.sum(ended_f * success_any),
+        "pinned_episodes": jnp.sum(pinned_f),
+        "pinned_success_sum": jnp.sum(pinned_f * success),
+        "pinned_success_any_sum": jnp.sum(pinned_f * success_any),
     }
     tracker = EpisodeTracker(returns=jnp.where(ended[:, None], 0.0, returns),
                              success_any=jnp.where(ended, 0.0, success_any))
@@ -340,6 +344,11 @@ def summarize_chunk(metrics: Dict[str, Any], task_names: Sequence[str]) -> Dict[
       out["return/%s" % name] = float(value)
     out["success"] = float(np.sum(m["success_sum"]) / episodes)
     out["success_any"] = float(np.sum(m["success_any_sum"]) / episodes)
+  pinned = float(np.sum(m["pinned_episodes"]))
+  if pinned > 0:  # episodes of envs pinned to the main task (config.main_task_fraction)
+    out["pinned_episodes"] = pinned
+    out["pinned_success"] = float(np.sum(m["pinned_success_sum"]) / pinned)
+    out["pinned_success_any"] = float(np.sum(m["pinned_success_any_sum"]) / pinned)
   active = m["learner_active"] > 0
   per_task_keys = ("critic_loss", "q_mean", "target_mean", "policy_loss_mean",
                    "policy_loss_stddev", "temperature", "kl_mean", "kl_stddev", "alpha_mean",

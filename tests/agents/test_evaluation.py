@@ -59,3 +59,19 @@ def test_sampled_actions_follow_the_policy_noise():
   assert not np.allclose(greedy, sampled)           # noise of std init_std moves the episodes
   np.testing.assert_array_equal(sampled, ev(1, True))  # same key, same episodes
   assert not np.allclose(sampled, ev(2, True))
+
+
+def test_pinned_envs_episode_statistics():
+  # 2 envs, the first pinned to the main task; 38-step episodes end without success (k = 38),
+  # with success at some step; one chunk of 40 steps ends one episode per env.
+  config = TINY.replace(main_task_fraction=0.5, iterations_per_chunk=20)
+  trainer = train_lib.make_train(config, ScriptedSuccess(episode_length=38))
+  _, metrics = trainer.chunk(trainer.init(jax.random.PRNGKey(0)))
+  out = train_lib.summarize_chunk(metrics, trainer.task_names)
+  assert out["episodes"] == 2 and out["pinned_episodes"] == 1
+  assert out["pinned_success"] == 0.0 and out["pinned_success_any"] == 1.0
+  unpinned = train_lib.summarize_chunk(
+      train_lib.make_train(TINY.replace(iterations_per_chunk=20),
+                           ScriptedSuccess(episode_length=38)).chunk(
+          trainer.init(jax.random.PRNGKey(0)))[1], trainer.task_names)
+  assert "pinned_episodes" not in unpinned
