@@ -7,6 +7,7 @@
 #   reps                  train_representation.py for each model in $REP_MODELS at once for
 #                         $REP_S seconds, then (at once) evaluate_representation.py and
 #                         embedding_range.py;
+#   unpack                restores checkpoints of an earlier visit's pack (carried as runs/carry/)
 #   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz, and
 #                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts; 8 files return).
 # Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION; MPS=1
@@ -117,6 +118,15 @@ run_stage() {
         echo "== $model"; tail -c 300 "$RUNS/rep_$model.log"; echo
         grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/rep_${model}_eval.log" | tail -24
       done ;;
+    unpack)
+      # Checkpoints a previous visit packed ($OUT/ckpts.tar.gz.part*), carried back as
+      # $CKPT_PARTS_DIR (default runs/carry, git-ignored): restored under $RUNS to resume.
+      local parts=${CKPT_PARTS_DIR:-runs/carry}
+      if ls "$parts"/ckpts.tar.gz.part* > /dev/null 2>&1; then
+        cat "$parts"/ckpts.tar.gz.part* | tar xz -C "$RUNS" && echo "restored:" && ls "$RUNS"
+      else
+        echo "no $parts/ckpts.tar.gz.part* to restore" >&2; return 1
+      fi ;;
     pack)
       (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
          -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
