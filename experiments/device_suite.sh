@@ -5,7 +5,8 @@
 #                         $AGENT_S seconds each, resumable workdirs under $RUNS), then evaluate.py;
 #   dataset               a $DS_EPISODES-episode dataset under $RUNS/dataset (resumed if there);
 #   reps                  train_representation.py for each model in $REP_MODELS at once for
-#                         $REP_S seconds, then (at once) evaluate_representation.py and
+#                         $REP_S seconds (held-out bar metrics every $REP_EVAL_EVERY_S s into
+#                         evals.csv), then (at once) evaluate_representation.py and
 #                         embedding_range.py;
 #   unpack                restores checkpoints of an earlier visit's pack (carried as runs/carry/)
 #   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz, and
@@ -92,7 +93,8 @@ run_stage() {
           python3 experiments/train_representation.py --model=$model --size=${REP_SIZE:-full} \
           --dataset_dir="$RUNS/dataset" --workdir="$RUNS/rep_$model" --steps=${REP_STEPS:-1000000} \
           --stop_after_s=${REP_S:-300} --figure_every=${REP_FIGURE_EVERY:-5000} \
-          --steps_per_call=${REP_STEPS_PER_CALL:-10} ${REP_FLAGS:-} \
+          --steps_per_call=${REP_STEPS_PER_CALL:-10} --eval_every_s=${REP_EVAL_EVERY_S:-60} \
+          ${REP_FLAGS:-} \
           > "$RUNS/rep_$model.log" 2>&1 &
         pids+=($!)
       done

@@ -28,6 +28,7 @@ import numpy as np
 import tqdm
 
 from repmatters import representations
+from repmatters.representations import evaluation
 from repmatters.representations import figures
 from repmatters.representations import metrics
 from repmatters.representations import sources
@@ -56,6 +57,10 @@ _STOP_AFTER_S = flags.DEFINE_float("stop_after_s", 0.0,
 _STEPS_PER_CALL = flags.DEFINE_integer(
     "steps_per_call", 1, "Optimiser steps per jitted call (a lax.scan over that many batches, "
     "rendered together; speeds up small models).")
+_EVAL_EVERY_S = flags.DEFINE_float(
+    "eval_every_s", 0.0, "Seconds of training between held-out evaluations (split 'eval', the "
+    "quality-bar metrics of evaluate_representation.py) written to evals.csv (0: none).")
+_EVAL_FRAMES = flags.DEFINE_integer("eval_frames", 256, "Frames per periodic evaluation.")
 _SELECTION_SAMPLES = flags.DEFINE_integer("selection_samples", 2048,
                                           "Frames used to choose Small / Medium dims.")
 
@@ -151,6 +156,27 @@ def _summary_writer(logdir: str):
   return tensorboardX.SummaryWriter(logdir)
 
 
+class PeriodicEvaluation:
+  """Held-out quality-bar metrics during training, one evals.csv row per evaluation."""
+
+  def __init__(self, rep, workdir: str, batch_size: int):
+    kw = dict(image_size=_IMAGE_SIZE.value, batch_size=batch_size, seed=_SEED.value + 1,
+              camera=_CAMERA.value, split="eval")
+    self.rep = rep
+    self.single = sources.make_source(_DATASET_DIR.value, pairs=False, **kw)
+    self.pairs = sources.make_source(_DATASET_DIR.value, pairs=True, **kw) if rep.paired else None
+    self.log = CsvLog(os.path.join(workdir, "evals.csv"))
+
+  def __call__(self, params, step: int, train_wall_s: float) -> dict:
+    t = time.time()
+    result = evaluation.evaluate(self.rep, params, self.single, self.pairs, _EVAL_FRAMES.value,
+                                 threshold=2.0)
+    row = {"step": step, "train_wall_s": train_wall_s, "eval_s": time.time() - t,
+           **evaluation.scalars(result)}
+    self.log.write(row)
+    return row
+
+
 def main(argv):
   del argv
   logging.set_verbosity(logging.WARNING)  # orbax logs every save at INFO
@@ -204,6 +230,9 @@ def main(argv):
     wall_before = float(meta.get("train_wall_s", 0.0))
     n_last = done = start
     crossed = lambda every, before, after: after // every > before // every
+    evaluate = (PeriodicEvaluation(rep, workdir, 64)
+                if _EVAL_EVERY_S.value > 0 else None)
+    t_eval, eval_s = time.time(), 0.0
     while done < _STEPS.value:
       frames = train.device_batch(next(source))
       if multi_step is not None and _STEPS.value - done >= per_call:
@@ -228,9 +257,18 @@ def main(argv):
         write_figure(rep, state.params, figure_batch, done, writer)
       now = time.time()
       out_of_time = _STOP_AFTER_S.value > 0 and now - t_start >= _STOP_AFTER_S.value
+      if evaluate is not None and (now - t_eval >= _EVAL_EVERY_S.value or out_of_time
+                                   or done >= _STEPS.value):
+        # Training wall-clock, evaluation time excluded (time-to-bar reads off evals.csv).
+        row = evaluate(state.params, done, wall_before + now - t_start - eval_s)
+        bar.write(f"{name} step {done}: " + ", ".join(
+            f"{k} {v:.3g}" for k, v in row.items()
+            if k.startswith(("reconstruction_mse", "fg_ari", "mig_full", "keypoints/min_within"))))
+        eval_s += time.time() - now
+        now = t_eval = time.time()
       due = (crossed(_CHECKPOINT_EVERY.value, before, done)
              or now - t_ckpt >= _CHECKPOINT_EVERY_S.value)
-      meta["train_wall_s"] = wall_before + now - t_start
+      meta["train_wall_s"] = wall_before + now - t_start - eval_s
       if due and done < _STEPS.value:
         ckpt.save(state, meta)
         t_ckpt = now

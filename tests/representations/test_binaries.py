@@ -1,5 +1,6 @@
 """The train binary runs a few steps, checkpoints and resumes; the evaluator reads it."""
 
+import csv
 import json
 import os
 import subprocess
@@ -31,8 +32,14 @@ def test_train_resume_and_evaluate(tmp_path):
     sel = json.load(f)
   assert len(sel["selection"]["small"]) == 2 and len(sel["selection"]["medium"]) == 16
 
-  out = run("train_representation.py", "--steps=6", *common)
+  out = run("train_representation.py", "--steps=6", "--eval_every_s=1e-3", "--eval_frames=8",
+            *common)
   assert "resumed from step 4" in out and "step 6" in out
+  with open(os.path.join(workdir, "evals.csv")) as f:  # a held-out evaluation per step here
+    rows = list(csv.DictReader(f))
+  assert [int(r["step"]) for r in rows] == [5, 6]
+  assert all(0.0 <= float(r["mig_full"]) <= 1.0 and float(r["reconstruction_mse"]) > 0
+             and float(r["train_wall_s"]) > 0 for r in rows)
   with open(os.path.join(workdir, "selection.json")) as f:
     sel = json.load(f)  # re-chosen for the resumed model
 
