@@ -8,6 +8,7 @@
 #                         $REP_S seconds (held-out bar metrics every $REP_EVAL_EVERY_S s into
 #                         evals.csv), then (at once) evaluate_representation.py and
 #                         embedding_range.py;
+#   study                 a slice of the paper's studies through run_sweep.py (see the stage)
 #   unpack                restores checkpoints of an earlier visit's pack (carried as runs/carry/)
 #   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz, and
 #                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts; 8 files return).
@@ -120,6 +121,26 @@ run_stage() {
         echo "== $model"; tail -c 300 "$RUNS/rep_$model.log"; echo
         grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/rep_${model}_eval.log" | tail -24
       done ;;
+    study)
+      # A slice of the paper's studies ($STUDY, e.g. scheduling:lift or inputs:lift:small) with
+      # $STUDY_SEEDS seeds, $STUDY_PARALLEL runs at once, each $STUDY_STEPS env steps or
+      # $STUDY_RUN_S seconds (an unfinished run resumes in a later call on the same machine;
+      # sweep checkpoints are too big to pack), on the models the
+      # reps stage trained ($RUNS/rep_<model>, linked as <root>/<name>[_<size>]).
+      mkdir -p "$RUNS/representations"
+      for m in beta_vae_disentangled monet transporter; do
+        [ -d "$RUNS/rep_$m" ] && ln -sfn "../rep_$m" "$RUNS/representations/$m"
+      done
+      [ -d "$RUNS/rep_beta_vae_entangled" ] && \
+        ln -sfn ../rep_beta_vae_entangled "$RUNS/representations/beta_vae_entangled_${REP_SIZE:-full}"
+      timeout ${STUDY_TIMEOUT:-480} python3 experiments/run_sweep.py --sweep=${STUDY:-scheduling:lift} \
+        --seeds=${STUDY_SEEDS:-1} --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
+        --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
+        --extra_flag=--stop_after_s=${STUDY_RUN_S:-400} --extra_flag=--save_replay=false \
+        --extra_flag=--progress=false > "$RUNS/study.log" 2>&1
+      echo "run_sweep rc=$?"; tail -20 "$RUNS/study.log"
+      python3 experiments/plot.py --root="$RUNS/sweeps" --sweep=${STUDY:-scheduling:lift} \
+        --out="$RUNS/study_figures/$(echo ${STUDY:-scheduling:lift} | tr : _)" 2>&1 | tail -3 ;;
     unpack)
       # Checkpoints a previous visit packed ($OUT/ckpts.tar.gz.part*), carried back as
       # $CKPT_PARTS_DIR (default runs/carry, git-ignored): restored under $RUNS to resume.
@@ -133,6 +154,7 @@ run_stage() {
       (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
          -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
        for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
+       ls study_figures/*.png 2>/dev/null >> /tmp/pack.list
        tar czf "$OUT/runs.tar.gz" -T /tmp/pack.list
        # The newest checkpoint of each workdir in one tarball, split in 15 MB parts (to resume
        # in a later session: cat the parts | tar xz under runs/device/, then name
