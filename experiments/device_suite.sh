@@ -117,6 +117,10 @@ run_stage() {
         pids+=($!)
       done
       wait_all "${pids[@]}"
+      python3 experiments/plot_representation.py --out="$RUNS/suite_figures/representation_bars" \
+        --workdirs=$(for m in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+                       [ -d "$RUNS/rep_$m" ] && printf "%s," "$RUNS/rep_$m"; done | sed 's/,$//') \
+        2>&1 | tail -2
       for model in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
         echo "== $model"; tail -c 300 "$RUNS/rep_$model.log"; echo
         grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/rep_${model}_eval.log" | tail -24
@@ -140,7 +144,7 @@ run_stage() {
         --extra_flag=--progress=false > "$RUNS/study.log" 2>&1
       echo "run_sweep rc=$?"; tail -20 "$RUNS/study.log"
       python3 experiments/plot.py --root="$RUNS/sweeps" --sweep=${STUDY:-scheduling:lift} \
-        --out="$RUNS/study_figures/$(echo ${STUDY:-scheduling:lift} | tr : _)" 2>&1 | tail -3 ;;
+        --out="$RUNS/suite_figures/$(echo ${STUDY:-scheduling:lift} | tr : _)" 2>&1 | tail -3 ;;
     unpack)
       # Checkpoints a previous visit packed ($OUT/ckpts.tar.gz.part*), carried back as
       # $CKPT_PARTS_DIR (default runs/carry, git-ignored): restored under $RUNS to resume.
@@ -154,7 +158,7 @@ run_stage() {
       (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
          -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
        for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
-       ls study_figures/*.png 2>/dev/null >> /tmp/pack.list
+       ls suite_figures/*.png 2>/dev/null >> /tmp/pack.list
        tar czf "$OUT/runs.tar.gz" -T /tmp/pack.list
        # The newest checkpoint of each workdir in one tarball, split in 15 MB parts (to resume
        # in a later session: cat the parts | tar xz under runs/device/, then name
