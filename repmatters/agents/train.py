@@ -275,6 +275,9 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     total = num_listed * num_envs_per_task
     intention = jnp.repeat(task_ids, num_envs_per_task)  # [E]
     env_state = env_reset(jax.random.split(key, total))
+    # With JAX's default PRNG split(key, n)[i] equals fold_in(key, i): the action noise takes
+    # child `total`, which no env's reset key is (fold_in(key, t) was reset key t).
+    noise_key = jax.random.fold_in(key, total)
     params, norm = policy_params, normalizer
 
     main = inputs.main_task
@@ -286,7 +289,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       mean, std = learner.policy_apply(params, norm, agent_obs)
       action = _select_head(mean, intention)
       if sample_actions:
-        noise = jax.random.normal(jax.random.fold_in(key, t), action.shape)
+        noise = jax.random.normal(jax.random.fold_in(noise_key, t), action.shape)
         action = action + _select_head(std, intention) * noise
       action = jnp.clip(action, -1.0, 1.0)
       stepped = env_step_fn(env_state, action)
