@@ -34,7 +34,8 @@ _NUM_FRAMES = flags.DEFINE_integer("num_frames", 2048, "Held-out frames.")
 _BATCH_SIZE = flags.DEFINE_integer("batch_size", 64, "Evaluation batch size.")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of the held-out split.")
 _OUTPUT = flags.DEFINE_string("output", "", "JSON path.")
-_THRESHOLD = flags.DEFINE_float("threshold_px", 2.0, "Keypoint distance threshold.")
+_THRESHOLD = flags.DEFINE_float("threshold_px", evaluation.KEYPOINT_THRESHOLD_PX,
+                                "Keypoint distance threshold.")
 _KEYPOINT_IMAGE_SIZE = flags.DEFINE_integer("keypoint_image_size", 0,
                                             "Express keypoint distances at this image size.")
 

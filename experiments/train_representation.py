@@ -6,8 +6,9 @@ r"""Trains one representation model on camera images (or sets up an untrained on
 Without --dataset_dir the synthetic moving-squares source is used (CPU smoke runs).
 Writes under --workdir: orbax checkpoints (resumed when present), TensorBoard
 scalars (tb/, when tensorboardX is installed), the same scalars in log.csv (step,
-wall-clock, images/s, every loss term), Figure-2-style PNGs (figures/), and for disentangled models the
-Small / Medium dimension subsets chosen after training (selection.json, also in
+training wall-clock without --eval_every_s evaluations, images/s, every loss term),
+held-out quality-bar metrics in evals.csv (--eval_every_s), Figure-2-style PNGs
+(figures/), and for disentangled models the Small / Medium dimension subsets chosen after training (selection.json, also in
 the checkpoint's meta). --stop_after_s checkpoints and stops after that many seconds
 of training; rerunning on the same workdir resumes (the agent's images are 64 px,
 the default here). Disentangled models (beta_vae_disentangled, monet,
@@ -170,7 +171,7 @@ class PeriodicEvaluation:
   def __call__(self, params, step: int, train_wall_s: float) -> dict:
     t = time.time()
     result = evaluation.evaluate(self.rep, params, self.single, self.pairs, _EVAL_FRAMES.value,
-                                 threshold=2.0)
+                                 threshold=evaluation.KEYPOINT_THRESHOLD_PX)
     row = {"step": step, "train_wall_s": train_wall_s, "eval_s": time.time() - t,
            **evaluation.scalars(result)}
     self.log.write(row)
@@ -233,6 +234,7 @@ def main(argv):
     evaluate = (PeriodicEvaluation(rep, workdir, 64)
                 if _EVAL_EVERY_S.value > 0 else None)
     t_eval, eval_s = time.time(), 0.0
+    train_wall = lambda now: wall_before + now - t_start - eval_s  # evaluation time excluded
     while done < _STEPS.value:
       frames = train.device_batch(next(source))
       if multi_step is not None and _STEPS.value - done >= per_call:
@@ -250,7 +252,7 @@ def main(argv):
         for k, v in m.items():
           writer.add_scalar(f"train/{k}", float(v), done)
         writer.add_scalar("train/images_per_second", rate, done)
-        log.write({"step": done, "wall_s": wall_before + now - t_start, "images_per_s": rate,
+        log.write({"step": done, "wall_s": train_wall(now), "images_per_s": rate,
                    **{k: float(v) for k, v in m.items()}})
         bar.set_postfix(loss=f"{float(m['loss']):.4g}", img_s=f"{rate:.0f}")
       if crossed(_FIGURE_EVERY.value, before, done):
@@ -259,16 +261,17 @@ def main(argv):
       out_of_time = _STOP_AFTER_S.value > 0 and now - t_start >= _STOP_AFTER_S.value
       if evaluate is not None and (now - t_eval >= _EVAL_EVERY_S.value or out_of_time
                                    or done >= _STEPS.value):
-        # Training wall-clock, evaluation time excluded (time-to-bar reads off evals.csv).
-        row = evaluate(state.params, done, wall_before + now - t_start - eval_s)
+        row = evaluate(state.params, done, train_wall(now))  # time-to-bar reads off evals.csv
         bar.write(f"{name} step {done}: " + ", ".join(
             f"{k} {v:.3g}" for k, v in row.items()
             if k.startswith(("reconstruction_mse", "fg_ari", "mig_full", "keypoints/min_within"))))
-        eval_s += time.time() - now
+        spent = time.time() - now
+        eval_s += spent
+        t_last += spent  # images/s counts training time only
         now = t_eval = time.time()
       due = (crossed(_CHECKPOINT_EVERY.value, before, done)
              or now - t_ckpt >= _CHECKPOINT_EVERY_S.value)
-      meta["train_wall_s"] = wall_before + now - t_start - eval_s
+      meta["train_wall_s"] = train_wall(now)
       if due and done < _STEPS.value:
         ckpt.save(state, meta)
         t_ckpt = now

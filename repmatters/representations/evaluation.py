@@ -13,12 +13,13 @@ from repmatters.representations import train
 from repmatters.representations import transporter
 
 
+# Issue 5's keypoint bar: some keypoint within this many pixels (at 64 x 64) of a cube's centre.
+KEYPOINT_THRESHOLD_PX = 2.0
+
+
 def _identifiable(factors, names):
-  """data.states.identifiable_factors where the dataset package is there, else unchanged."""
-  try:
-    from repmatters.data import states  # pylint: disable=g-import-not-at-top
-  except ImportError:
-    return factors, tuple(names)
+  """data.states.identifiable_factors (imported here: the dataset side pulls in MuJoCo)."""
+  from repmatters.data import states  # pylint: disable=g-import-not-at-top
   return states.identifiable_factors(factors, names)
 
 
@@ -96,8 +97,6 @@ def table(result):
   width = max(len(k) for k, _ in rows)
   return "\n".join(f"{k:<{width}}  {v:.4f}" if isinstance(v, float) else f"{k:<{width}}  {v}"
                    for k, v in rows)
-
-
 
 
 def scalars(result: Dict[str, object]) -> Dict[str, float]:
