@@ -175,6 +175,13 @@ run_stage() {
     *) echo "unknown stage $stage" >&2; return 2 ;;
   esac
 }
+# PACK_AT=S: if the stages are still running S seconds after the start, pack what is there
+# then (a call that outruns its limit still returns $OUT; the final pack replaces it).
+if [ -n "${PACK_AT:-}" ]; then
+  rm -f /tmp/pack_at.started
+  ( sleep "$PACK_AT" && touch /tmp/pack_at.started && run_stage pack > "$RUNS/pack_at.log" 2>&1 ) &
+  PACK_AT_PID=$!
+fi
 # A stage list item "a+b" runs stages a and b at once (their output goes to $RUNS/stage_<x>.log,
 # printed when both are done); items run one after another.
 for item in $STAGES; do
@@ -190,3 +197,7 @@ for item in $STAGES; do
     run_stage "$item"
   fi
 done
+if [ -n "${PACK_AT_PID:-}" ]; then   # let a pack under way finish; else cancel it
+  if [ -f /tmp/pack_at.started ]; then wait "$PACK_AT_PID"; else kill "$PACK_AT_PID" 2>/dev/null; fi
+fi
+exit 0
