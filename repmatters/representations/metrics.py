@@ -17,7 +17,8 @@
   quantity averaged per tree). Disentanglement and completeness are 1 minus the
   normalised entropies of R's rows / columns, weighted by row / column mass;
   informativeness is the held-out R^2 of the regressors (factors are continuous
-  poses here, not classes), averaged over factors.
+  poses here, not classes; the squared error over the factor's variance on all
+  frames), averaged over the factors that vary.
 - Keypoint distance: for each object, the pixel distance of the nearest keypoint
   to its projected centre.
 - `select_dimensions`: the Small / Medium subsets of disentangled models, by
@@ -255,10 +256,13 @@ def importance_matrix(codes: np.ndarray, factors: np.ndarray, test_fraction: flo
     total = model.importance_.sum()
     if total > 0:
       imp[:, k] = model.importance_ / total
+    # R^2 against the factor's variance over all frames: a held-out split on which a rare
+    # factor (a lifted yellow cube) barely varies would otherwise divide by ~0 (seen on the
+    # H200 with 256 eval frames: R^2 of -365).
+    var = np.var(y)
     for idx, out in ((train, r2_train), (test, r2_test)):
-      var = np.var(y[idx])
       mse = np.mean((model.predict(codes[idx]) - y[idx]) ** 2)
-      out[k] = 1.0 - mse / var if var > 0 else 0.0
+      out[k] = 1.0 - mse / var
   return imp, r2_train, r2_test
 
 
@@ -288,7 +292,9 @@ def dci(codes: np.ndarray, factors: np.ndarray, **kwargs) -> Dict[str, object]:
   """DCI scores of codes f[N, D] against factors f[N, K]."""
   imp, r2_train, r2_test = importance_matrix(codes, factors, **kwargs)
   out = dci_from_importance(imp)
-  out.update(informativeness=float(np.mean(r2_test)), informativeness_train=float(np.mean(r2_train)),
+  varying = imp.sum(axis=0) > 0  # factors that got a regressor (not constant on train)
+  mean = lambda r: float(np.mean(r[varying])) if np.any(varying) else 0.0
+  out.update(informativeness=mean(r2_test), informativeness_train=mean(r2_train),
              informativeness_per_factor=r2_test, importance=imp)
   return out
 

@@ -108,6 +108,22 @@ def test_dci_known_cases():
   assert rand["informativeness"] < 0.05
 
 
+def test_dci_informativeness_rare_factor_is_bounded():
+  # A factor that varies only on a few frames: the held-out split can hold none of them, and
+  # R^2 over that split's own (near-zero) variance would be hugely negative.
+  rs = np.random.RandomState(4)
+  codes = rs.rand(256, 4)
+  rare = 1e-6 * rs.rand(256)
+  rare[:3] = 1.0
+  f = np.c_[codes[:, 0], rare, np.zeros(256)]  # a learnable, a rare and a constant factor
+  out = M.dci(codes, f, num_trees=30)
+  per = out["informativeness_per_factor"]
+  assert per[0] > 0.9
+  assert -0.2 < per[1] <= 1.0  # ~0 / 256 of variance missed on the held-out frames
+  # The constant factor gets no regressor and stays out of the mean.
+  assert out["informativeness"] == pytest.approx(np.mean(per[:2]))
+
+
 def test_keypoint_distances():
   kp = np.array([[[1.0, 1.0], [10.0, 10.0], [4.0, 5.0]]])
   centres = np.array([[[1.0, 2.0], [7.0, 9.0]]])
