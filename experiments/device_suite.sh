@@ -56,9 +56,12 @@ run_stage() {
     agents)
       pids=()
       for task in ${TASKS:-lift}; do
-        XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${AGENT_S:-300} + 150 )) \
+        # The margin over AGENT_S covers imports, MuJoCo Warp's kernel compile on a fresh machine
+        # and the jit (a 150 s margin killed a 360 s run before its final save, H200, session 4).
+        XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${AGENT_S:-300} + 300 )) \
           python3 experiments/train_agent.py --task=$task --inputs=state --num_envs=${AGENT_ENVS:-256} \
           --total_env_steps=1000000000 --workdir="$RUNS/agent_$task" --stop_after_s=${AGENT_S:-300} \
+          --checkpoint_every_s=${AGENT_CKPT_S:-120} \
           --eval_every_chunks=${EVAL_EVERY:-5} --save_replay=false --progress=false \
           --override=updates_per_iteration=${UPDATES:-32} ${AGENT_FLAGS:-} \
           > "$RUNS/agent_$task.log" 2>&1 &
@@ -159,6 +162,11 @@ run_stage() {
          -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
        for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
        ls suite_figures/*.png 2>/dev/null >> /tmp/pack.list
+       # Logs over 4 MB (MuJoCo Warp repeats its solver-iteration warning) travel without it.
+       for f in $(find . -name "*.log" -size +4M -not -name "*.filtered.log"); do
+         grep -v -E "iterations limit reached|To disable the print warning" "$f" | tail -c 2000000 \
+           > "${f%.log}.filtered.log" && echo "${f%.log}.filtered.log" >> /tmp/pack.list
+       done
        tar czf "$OUT/runs.tar.gz" -T /tmp/pack.list
        # The newest checkpoint of each workdir in one tarball, split in 15 MB parts (to resume
        # in a later session: cat the parts | tar xz under runs/device/, then name
