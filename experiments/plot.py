@@ -14,7 +14,7 @@ import glob
 import json
 import os
 import sys
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import matplotlib
 matplotlib.use("Agg")
@@ -40,9 +40,61 @@ def read_columns(path: str, names: List[str]) -> Dict[str, np.ndarray]:
   return {n: np.array([float(r[n]) for r in rows]) for n in names} if rows else {}
 
 
+def pool_rows(cols: Dict[str, np.ndarray], weight: str,
+              keep: Sequence[str] = ("env_steps", "wall_clock_s")) -> Dict[str, np.ndarray]:
+  """Merges rows that count few episodes into the rows after them.
+
+  A row of episodes.csv averages the episodes that ended in one chunk; an env that once reset
+  out of step with the others leaves rows of 1 episode (a success of 0 or 1) between rows of
+  255. Rows are pooled until they hold at least half the median row's episodes: `weight`
+  (the episode count) adds up, the other columns but `keep` (taken from the pool's last row)
+  are averaged with those weights; a short pool at the end joins the one before it.
+  """
+  w = cols[weight]
+  if not len(w):
+    return cols
+  need = 0.5 * float(np.median(w))
+  avg = [k for k in cols if k != weight and k not in keep]
+  groups, start = [], 0
+  for i in range(len(w)):
+    if w[start:i + 1].sum() >= need:
+      groups.append((start, i + 1))
+      start = i + 1
+  if start < len(w):
+    if groups:
+      groups[-1] = (groups[-1][0], len(w))
+    else:
+      groups.append((start, len(w)))
+  out = {k: [] for k in cols}
+  for a, b in groups:
+    ww = w[a:b]
+    total = ww.sum()
+    out[weight].append(total)
+    for k in keep:
+      if k in cols:
+        out[k].append(cols[k][b - 1])
+    for k in avg:
+      out[k].append(float(np.sum(ww * cols[k][a:b]) / total) if total > 0 else float("nan"))
+  return {k: np.asarray(v, np.float64) for k, v in out.items()}
+
+
+def read_pooled(path: str, names: List[str], weight: str) -> Dict[str, np.ndarray]:
+  """read_columns, then pool_rows by the episode-count column `weight` (when the CSV has it)."""
+  header = []
+  if os.path.exists(path):
+    with open(path) as f:
+      header = next(csv.reader(f), [])
+  if weight not in header:
+    return read_columns(path, names)
+  cols = read_columns(path, list(names) + [weight])
+  return pool_rows(cols, weight) if cols else cols
+
+
 def read_curve(path: str, metric: str) -> Optional[Tuple[np.ndarray, np.ndarray]]:
-  """(env_steps, metric) of one episodes.csv, sorted by env steps; None if empty."""
-  cols = read_columns(path, ["env_steps", metric])
+  """(env_steps, metric) of one episodes.csv, sorted by env steps, rows of few episodes pooled
+  (pool_rows); None if empty."""
+  cols = read_pooled(path, ["env_steps", metric],
+                     "pinned_episodes" if metric.startswith("pinned_") else "episodes")
   if not cols:
     return None
   order = np.argsort(cols["env_steps"], kind="stable")

@@ -34,6 +34,22 @@ def test_read_columns_drops_rows_with_gaps(tmp_path):
   assert plot_run.run_label(w) == "lift (state inputs)"
 
 
+def test_pool_rows_merges_rows_of_few_episodes(tmp_path):
+  # The session-4 H200 lift run: one env reset out of step, leaving 1-episode rows.
+  path = tmp_path / "episodes.csv"
+  path.write_text("env_steps,wall_clock_s,episodes,success\n"
+                  "10,1,256,0.5\n20,2,1,1.0\n30,3,255,0.0\n40,4,256,0.25\n50,5,1,0.0\n")
+  cols = plot_run.read_pooled(str(path), ["env_steps", "wall_clock_s", "success"], "episodes")
+  np.testing.assert_array_equal(cols["env_steps"], [10, 30, 50])
+  np.testing.assert_array_equal(cols["wall_clock_s"], [1, 3, 5])
+  np.testing.assert_array_equal(cols["episodes"], [256, 256, 257])
+  np.testing.assert_allclose(cols["success"], [0.5, 1.0 / 256, 0.25 * 256 / 257])
+  # Without the count column the rows stay as they are.
+  path.write_text("env_steps,success\n10,0.5\n20,1.0\n")
+  cols = plot_run.read_pooled(str(path), ["env_steps", "success"], "episodes")
+  np.testing.assert_array_equal(cols["success"], [0.5, 1.0])
+
+
 def test_binary_writes_png_and_pdf(tmp_path):
   w = _workdir(tmp_path)
   out = str(tmp_path / "fig" / "curves")
