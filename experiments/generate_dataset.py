@@ -37,7 +37,7 @@ _LENGTH = flags.DEFINE_integer("episode_length", 600, "steps per episode")
 _SHARD = flags.DEFINE_integer("shard_episodes", 100, "episodes per shard file")
 _DOMAINS = flags.DEFINE_list("domains", list(data.generate.ALL_DOMAINS), "experts, cycled")
 _RANDOM = flags.DEFINE_float("random_fraction", 0.1, "fraction of random-action episodes")
-_SWAP = flags.DEFINE_float("swap_fraction", 0.3, "fraction of expert episodes with permuted cubes")
+_SWAP = flags.DEFINE_float("swap_fraction", 1.0, "fraction of expert episodes with permuted cubes")
 _WEIGHTS = flags.DEFINE_list("mode_weights", ["0.55", "0.15", "0.15", "0.15"],
                              "relative weights of the full, reach, grasp, drop behaviours")
 _CHUNK = flags.DEFINE_integer("chunk", 50, "steps per jitted scan")

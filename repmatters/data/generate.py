@@ -56,7 +56,10 @@ class GenerateConfig:
   noise: mean Gaussian action-noise std of expert episodes (per episode: noise * U(0, 2)).
   domains: experts used, episode e gets domains[e % len(domains)].
   random_fraction: fraction of smoothed-random-action episodes.
-  swap_fraction: fraction of expert episodes with permuted cube roles.
+  swap_fraction: fraction of expert episodes with permuted cube roles (uniform over the 6
+    permutations). Default 1: each cube is the expert's object in a third of the expert
+    episodes. At 0.3 (until session 4) yellow was lifted on 3% of the steps and a Transporter
+    trained on it put a keypoint within 2 px of the yellow cube on 7% of frames (H200).
   mode_weights: relative weights of full, reach, grasp, drop among expert episodes.
   check_cameras, check_size: also store frames rendered during generation (tests, debugging).
   """
@@ -67,7 +70,7 @@ class GenerateConfig:
   noise: float = 0.1
   domains: Tuple[str, ...] = ALL_DOMAINS
   random_fraction: float = 0.1
-  swap_fraction: float = 0.3
+  swap_fraction: float = 1.0
   mode_weights: Tuple[float, float, float, float] = (0.55, 0.15, 0.15, 0.15)
   check_cameras: Tuple[str, ...] = ()
   check_size: int = 16
