@@ -1,25 +1,29 @@
 # Sourced at the start of a device command (`source tools/device/prelude.sh && ...`): installs
 # the carried wheels of .device/whl into /tmp/site once per machine and, when every part of
 # the warp bundle (tools/device/warp_bundle.sh) is under /tmp/warp-parts, unpacks warp-lang
-# there too; puts /tmp/site and the repo on the path.
+# there too; puts /tmp/site and the repo on the path. DEVICE_SITE / DEVICE_PARTS move those two
+# folders (tests).
+_site=${DEVICE_SITE:-/tmp/site}
+_parts=${DEVICE_PARTS:-/tmp/warp-parts}
 if [ -d .device-w0 ] || [ -d .device-w1 ]; then
-  for d in .device-w*; do [ -d "$d" ] && bash tools/device/warp_part.sh "${d#.device-w}"; done
+  for d in .device-w*; do [ -d "$d" ] && DEVICE_PARTS=$_parts bash tools/device/warp_part.sh "${d#.device-w}"; done
 fi
-if [ ! -f /tmp/site/.staged ]; then
+if [ ! -f "$_site/.staged" ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
-    --target /tmp/site .device/whl/*.whl && touch /tmp/site/.staged || return 1
+    --target "$_site" .device/whl/*.whl && touch "$_site/.staged" || return 1
 fi
-if [ -f .device/warp_bundle ] && [ ! -f /tmp/site/.warp ]; then
+if [ -f .device/warp_bundle ] && [ ! -f "$_site/.warp" ]; then
   parts=$(sed -n 's/^parts=//p' .device/warp_bundle)
-  if [ "$(ls /tmp/warp-parts 2>/dev/null | wc -l)" = "$parts" ]; then
-    cat $(ls /tmp/warp-parts/part* | sort -V) > /tmp/warp_bundle.tar.xz
-    if [ "$(md5sum /tmp/warp_bundle.tar.xz | cut -d' ' -f1)" = "$(sed -n 's/^md5=//p' .device/warp_bundle)" ]; then
-      tar xJf /tmp/warp_bundle.tar.xz -C /tmp/site && touch /tmp/site/.warp && echo "warp-lang installed"
+  if [ "$(ls "$_parts" 2>/dev/null | wc -l)" = "$parts" ]; then
+    cat $(ls "$_parts"/part* | sort -V) > "$_parts.tar.xz"
+    if [ "$(md5sum "$_parts.tar.xz" | cut -d' ' -f1)" = "$(sed -n 's/^md5=//p' .device/warp_bundle)" ]; then
+      tar xJf "$_parts.tar.xz" -C "$_site" && touch "$_site/.warp" && rm -f "$_parts.tar.xz" \
+        && echo "warp-lang installed"
     else
       echo "warp bundle parts do not match .device/warp_bundle; stage again" >&2
     fi
   else
-    echo "warp bundle: $(ls /tmp/warp-parts 2>/dev/null | wc -l) of $parts parts here (no warp yet)"
+    echo "warp bundle: $(ls "$_parts" 2>/dev/null | wc -l) of $parts parts here (no warp yet)"
   fi
 fi
-export PYTHONPATH="/tmp/site:$PWD${PYTHONPATH:+:$PYTHONPATH}" PYTHONUNBUFFERED=1
+export PYTHONPATH="$_site:$PWD${PYTHONPATH:+:$PYTHONPATH}" PYTHONUNBUFFERED=1

@@ -4,5 +4,6 @@
 # the next (within the machine's idle release) [".device", ".device-w1"]; prelude.sh installs
 # warp once both parts are there.
 set -e
-mkdir -p /tmp/warp-parts
-cp ".device-w$1/part$1" /tmp/warp-parts/
+parts=${DEVICE_PARTS:-/tmp/warp-parts}
+mkdir -p "$parts"
+cp ".device-w$1/part$1" "$parts/"

@@ -1,0 +1,70 @@
+"""tools/device/prelude.sh: the warp bundle travels in two parts and unpacks once both are in."""
+
+import hashlib
+import io
+import os
+import shutil
+import subprocess
+import tarfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _bundle(tmp_path):
+  """A tar.xz of a tiny package (`fakewarp`), split in two parts, and its .device/warp_bundle."""
+  buf = io.BytesIO()
+  with tarfile.open(fileobj=buf, mode="w:xz") as tar:
+    data = b"VERSION = '1.18.0'\n"
+    info = tarfile.TarInfo("fakewarp/__init__.py")
+    info.size = len(data)
+    tar.addfile(info, io.BytesIO(data))
+  blob = buf.getvalue()
+  project = tmp_path / "project"
+  shutil.copytree(os.path.join(ROOT, "tools", "device"), project / "tools" / "device")
+  (project / ".device").mkdir()
+  (project / ".device" / "warp_bundle").write_text(
+      "parts=2\nmd5=%s\n" % hashlib.md5(blob).hexdigest())
+  half = (len(blob) + 1) // 2
+  return project, (blob[:half], blob[half:])
+
+
+def _prelude(project, tmp_path, then="true"):
+  env = dict(os.environ, DEVICE_SITE=str(tmp_path / "site"), DEVICE_PARTS=str(tmp_path / "parts"))
+  return subprocess.run(["bash", "-c", "source tools/device/prelude.sh && " + then],
+                        cwd=project, env=env, capture_output=True, text=True, timeout=60)
+
+
+def _carry(project, k, part):
+  """Leaves only .device-w<k> in the checkout, as a device call that carries that part."""
+  for j in (0, 1):
+    shutil.rmtree(project / (".device-w%d" % j), ignore_errors=True)
+  (project / (".device-w%d" % k)).mkdir()
+  (project / (".device-w%d" % k) / ("part%d" % k)).write_bytes(part)
+
+
+def test_two_calls_install_the_bundle(tmp_path):
+  project, parts = _bundle(tmp_path)
+  (tmp_path / "site").mkdir()
+  (tmp_path / "site" / ".staged").write_text("")  # the wheels of .device/whl: already installed
+  _carry(project, 0, parts[0])
+  first = _prelude(project, tmp_path)
+  assert first.returncode == 0, first.stderr
+  assert "1 of 2 parts here" in first.stdout
+  assert not (tmp_path / "site" / ".warp").exists()
+  _carry(project, 1, parts[1])
+  second = _prelude(project, tmp_path, "python3 -c 'import fakewarp; print(fakewarp.VERSION)'")
+  assert second.returncode == 0, second.stderr
+  assert "warp-lang installed" in second.stdout and "1.18.0" in second.stdout
+  assert (tmp_path / "site" / ".warp").exists()
+
+
+def test_a_corrupt_part_is_refused(tmp_path):
+  project, parts = _bundle(tmp_path)
+  (tmp_path / "site").mkdir()
+  (tmp_path / "site" / ".staged").write_text("")
+  _carry(project, 0, parts[0])
+  _prelude(project, tmp_path)
+  _carry(project, 1, parts[1][:-1] + bytes([parts[1][-1] ^ 1]))
+  out = _prelude(project, tmp_path)
+  assert "do not match" in out.stderr
+  assert not (tmp_path / "site" / ".warp").exists()
