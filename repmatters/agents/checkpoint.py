@@ -125,6 +125,24 @@ class Checkpointer:
             meta=ocp.args.JsonRestore()))
     return _from_saveable(restored["policy"], like_policy), restored["meta"]
 
+  def restore_raw(self, item: str = "state", step: Optional[int] = None) -> Any:
+    """An item as stored (nested dicts of arrays on this host's default device), whatever
+    machine or physics backend saved it: no target structure is needed, so a GPU run's
+    checkpoint (MuJoCo Warp env state included) can be inspected on a CPU."""
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    path = os.path.join(self.directory, str(step), item)
+    reader = ocp.StandardCheckpointer()
+    metadata = reader.metadata(path)
+    metadata = getattr(metadata, "item_metadata", metadata)
+    sharding = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    target = jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=sharding),
+                          metadata)
+    out = reader.restore(path, target)
+    reader.close()
+    return out
+
   def read_meta(self, step: Optional[int] = None) -> Dict[str, Any]:
     step = self.latest_step() if step is None else step
     restored = self.manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))

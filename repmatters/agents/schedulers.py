@@ -29,10 +29,11 @@ stand-in is chosen and segment 0's intention is redrawn from its table.
 
 import dataclasses
 import math
-from typing import Dict
+from typing import Dict, List, Tuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from repmatters.agents.config import Config
@@ -340,3 +341,37 @@ def make_scheduler(config: Config, num_tasks: int, main_task: int,
       reward_seen_threshold=config.reward_seen_threshold, gain_fast_rate=config.gain_fast_rate,
       gain_slow_rate=config.gain_slow_rate, executed_rate=config.executed_rate,
       main_task_fraction=config.main_task_fraction)
+
+
+def decode_prefix(code: int, length: int, num_tasks: int) -> Tuple[int, ...]:
+  """Inverse of Scheduler.prefix_code for one env: the intentions before a segment, oldest
+  first (digit i of `code` in base K + 1 is the intention i + 1 segments back, plus one; 0 is
+  "no segment there")."""
+  back = []
+  for _ in range(length):
+    code, digit = divmod(code, num_tasks + 1)
+    back.append(digit - 1)
+  return tuple(t for t in reversed(back) if t >= 0)
+
+
+def describe_table(q_table, table: int, num_tasks: int, history_length: int,
+                   top: int = 5) -> List[Dict[str, object]]:
+  """The visited entries of one SAC-Q table f32[J, H, P, K], segment by segment.
+
+  Per segment h: for each prefix (the intentions run before h) whose row was ever updated
+  (any non-zero value), its values per next intention, best first; at most `top` rows per
+  segment, by their best value. Values are the table's estimates of the stand-in task's mean
+  reward per step over the rest of the episode.
+  """
+  q = np.asarray(q_table)[table]  # [H, P, K]
+  out = []
+  for h in range(q.shape[0]):
+    rows = [(int(p), q[h, p]) for p in range(q.shape[1]) if np.any(q[h, p] != 0)]
+    rows.sort(key=lambda r: -float(np.max(r[1])))
+    for code, values in rows[:top]:
+      prefix = decode_prefix(code, min(h, history_length), num_tasks)
+      order = np.argsort(-values)
+      out.append({"segment": h, "prefix": list(prefix),
+                  "values": {int(k): float(values[k]) for k in order},
+                  "best_next": int(order[0])})
+  return out

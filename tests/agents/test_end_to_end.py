@@ -83,3 +83,17 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
     assert set(task) == {"return", "returns_all_tasks", "success", "success_any", "success_tail",
                          "final_main_reward"}
   assert os.path.getsize(gif) > 0
+
+  # What the improved SAC-Q scheduler learned, read back from the checkpoint.
+  table_json = str(tmp_path / "scheduler_table.json")
+  out, _ = _run(["experiments/scheduler_table.py", "--workdir=" + workdir,
+                 "--output=" + table_json], cache)
+  with open(table_json) as f:
+    table = json.load(f)
+  assert table["env_steps"] == 3 * steps_per_chunk and table["scheduler"] == "sacq_improved"
+  assert table["segments"] == 4 and set(table["per_task"]) == {"near", "right", "reach"}
+  assert sum(table["running_sequences"].values()) == 8  # one sequence per acting env
+  for row in table["rows"]:
+    assert row["best_next"] == next(iter(row["values"]))
+    assert len(row["prefix"]) == row["segment"]
+  assert "sequences running now" in out

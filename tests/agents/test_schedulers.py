@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from repmatters.agents.schedulers import UNIFORM, Scheduler
+from repmatters.agents.schedulers import UNIFORM, Scheduler, decode_prefix, describe_table
 
 
 @functools.lru_cache(maxsize=None)
@@ -52,6 +52,16 @@ def test_prefix_codes():
   short = Scheduler("sacq", num_tasks=3, main_task=2, episode_length=8, switch_every=2,
                     prefix_length=1)
   assert [int(short.prefix_code(history, jnp.array([h]))[0]) for h in range(4)] == [0, 1, 3, 2]
+  # decode_prefix inverts the code (intentions oldest first).
+  for h in range(4):
+    code = int(sched.prefix_code(history, jnp.array([h]))[0])
+    assert decode_prefix(code, min(h, sched.history_length), 3) == tuple(history[0, :h].tolist())
+  table = np.zeros((1, 4, 64, 3), np.float32)
+  table[0, 0, 0] = [0.1, 0.3, 0.2]
+  table[0, 2, 3 + 1 * 4] = [0.0, 0.0, 0.9]  # after intentions 0 then 2: task 2 best
+  rows = describe_table(table, 0, 3, sched.history_length)
+  assert [(r["segment"], r["prefix"], r["best_next"]) for r in rows] == [(0, [], 1), (2, [0, 2], 2)]
+  assert list(rows[0]["values"]) == [1, 2, 0]
   # Too big a table shortens the history automatically.
   big = Scheduler("sacq_improved", num_tasks=32, main_task=0, episode_length=600,
                   switch_every=150, max_table_entries=1 << 22)
