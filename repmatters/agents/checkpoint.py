@@ -13,7 +13,7 @@ one-element placeholder and rebuilt as zeros of their shape.
 """
 
 import os
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import jax
 import jax.numpy as jnp
@@ -64,6 +64,54 @@ def _from_saveable(stored: Any, like: Any) -> Any:
     return x
 
   return jax.tree.map(restore, stored, like)
+
+
+def path_names(path) -> Tuple[str, ...]:
+  """A jax key path as the names orbax stores it under (attribute, dict key, index)."""
+  names = []
+  for k in path:
+    for attr in ("name", "key", "idx"):
+      if hasattr(k, attr):
+        names.append(str(getattr(k, attr)))
+        break
+    else:
+      names.append(str(k))
+  return tuple(names)
+
+
+def _lookup(tree: Any, names: Sequence[str]) -> Any:
+  for n in names:
+    tree = tree[int(n)] if isinstance(tree, (list, tuple)) else tree[n]
+  return tree
+
+
+def stored_paths(raw: Any) -> set:
+  """Leaf paths (name tuples) of a restore_raw tree."""
+  leaves = jax.tree_util.tree_flatten_with_path(raw)[0]
+  return {path_names(p) for p, _ in leaves}
+
+
+def graft(fresh: Any, raw: Any, keep_fresh: Sequence[Tuple[str, ...]]) -> Any:
+  """`fresh` (a state of the running program) with every leaf outside the `keep_fresh`
+  subtrees (name-tuple prefixes) taken from `raw` (Checkpointer.restore_raw). Raises
+  ValueError where a taken leaf is missing from `raw` or has another shape."""
+  keep = [tuple(k) for k in keep_fresh]
+
+  def pick(path, ref):
+    names = path_names(path)
+    if any(names[:len(k)] == k for k in keep):
+      return ref
+    try:
+      x = _lookup(raw, names)
+    except (KeyError, IndexError, TypeError) as err:
+      raise ValueError("checkpoint has no %s" % "/".join(names)) from err
+    x = _from_saveable(x, ref)
+    if getattr(x, "shape", None) != getattr(ref, "shape", None):
+      raise ValueError("checkpoint's %s has shape %s, the program's %s" % (
+          "/".join(names), getattr(x, "shape", None), getattr(ref, "shape", None)))
+    return jnp.asarray(x, ref.dtype) if not _is_key(ref) else x
+
+  return jax.tree_util.tree_map_with_path(pick, fresh)
 
 
 def policy_tree(state) -> Dict[str, Any]:
@@ -133,14 +181,13 @@ class Checkpointer:
     if step is None:
       raise FileNotFoundError("no checkpoint under %s" % self.directory)
     path = os.path.join(self.directory, str(step), item)
-    reader = ocp.StandardCheckpointer()
-    metadata = reader.metadata(path)
-    metadata = getattr(metadata, "item_metadata", metadata)
-    sharding = jax.sharding.SingleDeviceSharding(jax.devices()[0])
-    target = jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=sharding),
-                          metadata)
-    out = reader.restore(path, target)
-    reader.close()
+    with ocp.Checkpointer(ocp.StandardCheckpointHandler()) as reader:
+      metadata = reader.metadata(path)
+      metadata = getattr(metadata, "item_metadata", metadata)
+      sharding = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+      target = jax.tree.map(
+          lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=sharding), metadata)
+      out = reader.restore(path, args=ocp.args.StandardRestore(target))
     return out
 
   def read_meta(self, step: Optional[int] = None) -> Dict[str, Any]:

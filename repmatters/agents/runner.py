@@ -11,11 +11,12 @@ import json
 import logging
 import os
 import time
-from typing import Any, Dict, Optional, Sequence
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import jax
 import numpy as np
 
+from repmatters.agents import checkpoint as checkpoint_lib
 from repmatters.agents import experiment
 from repmatters.agents import sharding
 from repmatters.agents import train as train_lib
@@ -61,6 +62,36 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
   return out
 
 
+# Per-env acting state: reset (from a fresh init) when a checkpoint's env state does not fit the
+# running program, e.g. written under MuJoCo Warp and resumed on a machine without it.
+PER_ENV_FIELDS = (("env_state",), ("agent_obs",), ("episodes",)) + tuple(
+    ("scheduler", f) for f in ("intention", "segment", "step", "history", "segment_returns",
+                               "stand_in", "pending"))
+
+
+def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, Any]]:
+  """The checkpointed TrainState; if only its env state differs in structure from this
+  program's (another physics backend), everything else is restored and the envs start new
+  episodes (logged as a warning)."""
+  abstract = jax.eval_shape(trainer.init, key)
+  try:
+    return checkpointer.restore(abstract)
+  except Exception as err:  # pylint: disable=broad-except
+    raw = checkpointer.restore_raw("state")
+    stored = {p[1:] for p in checkpoint_lib.stored_paths(raw) if p[:1] == ("env_state",)}
+    ours = {checkpoint_lib.path_names(p)[1:]
+            for p, _ in jax.tree_util.tree_flatten_with_path(abstract.env_state)[0]}
+    if stored == ours:
+      raise  # not an env-state mismatch: a different problem
+    logging.warning("checkpoint env state differs from this program's (%d vs %d leaves; "
+                    "another physics backend?): restoring learner, replay and scheduler tables, "
+                    "starting new episodes (%s)", len(stored), len(ours), err)
+    fresh = trainer.init(key)
+    keep = PER_ENV_FIELDS + (() if checkpointer.save_replay else (("replay",),))
+    state = checkpoint_lib.graft(fresh, raw, keep)
+    return state, checkpointer.read_meta()
+
+
 def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
                  checkpoint_every_s: float = 300.0, stop_after_s: float = 0.0,
                  eval_every_chunks: int = 0, progress: bool = True,
@@ -84,8 +115,7 @@ def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
 
   wall_offset = 0.0
   if checkpointer.latest_step() is not None:
-    abstract = jax.eval_shape(trainer.init, key)
-    state, meta = checkpointer.restore(abstract)
+    state, meta = _restore(checkpointer, trainer, key)
     if num_devices > 1:
       state = sharding.shard_state(state, sharding.make_mesh(num_devices))
     wall_offset = float(meta.get("wall_clock_s", 0.0))

@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from flax import struct
 
 from repmatters.agents import train as train_lib
@@ -87,4 +88,46 @@ def test_zero_size_leaves_and_keys_round_trip(tmp_path):
   np.testing.assert_array_equal(jax.random.key_data(restored["key"]),
                                 jax.random.key_data(tree["key"]))
   assert int(restored["count"]) == 7 and meta["note"] == "zero-size"
+  ckpt.close()
+
+
+def test_resume_when_the_env_state_changed_structure(tmp_path):
+  """A checkpoint whose env state has another structure (as MuJoCo Warp's vs MJX-JAX's data)
+  resumes with everything else restored and the envs on new episodes."""
+  from repmatters.agents import runner  # pylint: disable=import-outside-toplevel
+  trainer = train_lib.make_train(TINY, PointMass(episode_length=8))
+  key = jax.random.PRNGKey(3)
+  state, _ = trainer.chunk(trainer.init(key))
+  ckpt = Checkpointer(str(tmp_path / "ckpt"))
+  ckpt.save(int(state.env_steps), state, {"env_steps": int(state.env_steps)})
+
+  class OtherBackend:  # the same learner; env states carry one more field
+    def __init__(self, inner):
+      self.inner = inner
+
+    def init(self, k):
+      s = self.inner.init(k)
+      return s.replace(env_state={"inner": s.env_state, "token": jnp.zeros((4,), jnp.int32)})
+
+  restored, meta = runner._restore(ckpt, OtherBackend(trainer), key)  # pylint: disable=protected-access
+  assert meta["env_steps"] == int(state.env_steps)
+  _assert_trees_equal(restored.learner, state.learner)
+  _assert_trees_equal(restored.replay, state.replay)
+  _assert_trees_equal(restored.scheduler.q_table, state.scheduler.q_table)
+  assert int(restored.env_steps) == int(state.env_steps)
+  assert int(restored.iterations) == int(state.iterations)
+  # Per-env state is the fresh one: new episodes at step 0.
+  fresh = OtherBackend(trainer).init(key)
+  _assert_trees_equal(restored.env_state, fresh.env_state)
+  _assert_trees_equal(restored.scheduler.step, fresh.scheduler.step)
+  _assert_trees_equal(restored.episodes, fresh.episodes)
+
+  # A mismatch outside the env state is not papered over.
+  class OtherLearner(OtherBackend):
+    def init(self, k):
+      s = self.inner.init(k)
+      return s.replace(iterations=jnp.zeros((2,), jnp.int32))
+
+  with pytest.raises(Exception):
+    runner._restore(ckpt, OtherLearner(trainer), key)  # pylint: disable=protected-access
   ckpt.close()
