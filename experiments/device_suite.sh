@@ -140,6 +140,9 @@ run_stage() {
       done
       [ -d "$RUNS/rep_beta_vae_entangled" ] && \
         ln -sfn ../rep_beta_vae_entangled "$RUNS/representations/beta_vae_entangled_${REP_SIZE:-full}"
+      # Each job gets MEM_FRACTION of the GPU when it is set (so that "agents+study" fits),
+      # else run_sweep's 0.9 / STUDY_PARALLEL.
+      ${MEM_FRACTION:+env XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION} \
       timeout ${STUDY_TIMEOUT:-480} python3 experiments/run_sweep.py --sweep=${STUDY:-scheduling:lift} \
         --seeds=${STUDY_SEEDS:-1} --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
         --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
