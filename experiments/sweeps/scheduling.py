@@ -22,7 +22,7 @@ def make(task="lift", representation="monet", num_tasks=NUM_TASKS, schedulers=SC
     for scheduler in schedulers:
       # size: which per-size checkpoint a per-size model would use ('full' for one-model reps).
       runs.append(make_run("%s-%s-%dtasks-%s" % (task, representation, n, scheduler),
-                           {"num_tasks": str(n), "scheduler": scheduler},
+                           {"task": task, "num_tasks": str(n), "scheduler": scheduler},
                            representation=representation, size="full", task=task,
                            inputs="state", aux_tasks=representation,
                            representation_size=n // 2, scheduler=scheduler))
@@ -30,4 +30,4 @@ def make(task="lift", representation="monet", num_tasks=NUM_TASKS, schedulers=SC
                   line="scheduler", aggregate=True,
                   title="Scheduling: %s, tasks from %s + main task" % (task, representation))
   return Sweep(name="scheduling", description=__doc__.strip().splitlines()[0], runs=tuple(runs),
-               budget=budget, layout=layout, slice_keys=("num_tasks", "scheduler"))
+               budget=budget, layout=layout, slice_keys=("task", "num_tasks", "scheduler"))

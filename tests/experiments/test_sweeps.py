@@ -27,6 +27,9 @@ def test_slices():
   _, runs = sweeps.resolve("scheduling:16")
   assert [r.tag["scheduler"] for r in runs] == ["uniform", "sacq_improved"]
   assert all("--representation_size=8" in r.flags for r in runs)
+  # The device suite's default slice: the scheduling study's domain is a slice too.
+  _, runs = sweeps.resolve("scheduling:lift")
+  assert len(runs) == 8 and all("--task=lift" in r.flags for r in runs)
   _, runs = sweeps.resolve("inputs:lift:small")
   names = {r.name for r in runs}
   assert {"lift-state", "lift-pixels", "lift-monet-small"} <= names  # baselines in every row
