@@ -122,7 +122,15 @@ class Checkpointer:
     step = self.latest_step() if step is None else step
     if step is None:
       raise FileNotFoundError(f"no checkpoint under {self.directory}")
-    abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, template)
+    # Restore onto the template's devices (this host's default device for an abstract
+    # template), not the saving machine's: a GPU run's checkpoint then loads on a CPU too.
+    local = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+
+    def abstract_leaf(x):
+      sharding = getattr(x, "sharding", None) or local
+      return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding)
+
+    abstract = jax.tree.map(abstract_leaf, template)
     out = self.manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
     return out["state"]
 
