@@ -34,6 +34,7 @@ def _batches(source, num):
 def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0):
   """Metrics dict of rep on `num_frames` frames of the sources."""
   codes, factors, mse, ari, dists, visible = [], [], [], [], [], []
+  centroid_dists, centroid_visible = [], []
   rng = jax.random.PRNGKey(0)
   for b in _batches(single, num_frames):
     codes.append(np.asarray(rep.encode_full(params, b["images"])))
@@ -49,6 +50,11 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0)
       scale = (keypoint_size / size) if keypoint_size else 1.0
       dists.append(metrics.keypoint_distances(kp * scale, np.asarray(b["object_centres"]) * scale))
       visible.append(np.asarray(b.get("object_visible", np.ones(dists[-1].shape, bool))))
+      if "segmentation" in b:  # diagnostic: distance to the centroid of the cube's pixels
+        labels = range(1, dists[-1].shape[1] + 1)  # data.states.SEGMENT_NAMES: cubes 1..N
+        centres, seen = metrics.mask_centroids(np.asarray(b["segmentation"]), labels)
+        centroid_dists.append(metrics.keypoint_distances(kp * scale, centres * scale))
+        centroid_visible.append(seen)
   if rep.paired:
     for b in _batches(pairs, num_frames // 4):
       out = jax.device_get(rep.outputs(params, train.device_batch(b), rng))
@@ -73,6 +79,12 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0)
     if object_names is None or len(object_names) != d.shape[1]:
       object_names = [str(i) for i in range(d.shape[1])]
     result["keypoints"] = metrics.keypoint_summary(d, v, threshold, object_names)
+    if centroid_dists:
+      extra = metrics.keypoint_summary(
+          np.concatenate(centroid_dists), np.concatenate(centroid_visible), threshold, [n + "_centroid" for n in object_names])
+      for k, val in extra.items():
+        if k != "threshold_px":
+          result["keypoints"][k if "_centroid" in k else "centroid_" + k] = val
   for tag, idx in (("full", None), ("selected", rep.selection)):
     if tag == "selected" and idx is None:
       continue

@@ -20,7 +20,8 @@
   poses here, not classes; the squared error over the factor's variance on all
   frames), averaged over the factors that vary.
 - Keypoint distance: for each object, the pixel distance of the nearest keypoint
-  to its projected centre.
+  to its projected centre (the bar), and, as a diagnostic, to the centroid of its
+  visible pixels (`mask_centroids`).
 - `select_dimensions`: the Small / Medium subsets of disentangled models, by
   importance for the green and yellow cube factors.
 """
@@ -308,6 +309,26 @@ def keypoint_distances(keypoints_px: np.ndarray, centres_px: np.ndarray) -> np.n
   c = np.asarray(centres_px, np.float64)
   d = np.linalg.norm(kp[:, None, :, :] - c[:, :, None, :], axis=-1)  # [B, N, K]
   return d.min(axis=-1)
+
+
+def mask_centroids(segmentation: np.ndarray, labels: Sequence[int]) -> Tuple[np.ndarray, np.ndarray]:
+  """Per-image centroid (x, y) in pixels of each label's mask, pixel (row i, col j) centred at
+  (j + 0.5, i + 0.5) as keypoints_to_pixels: segmentation i[B, H, W] -> (f32[B, N, 2],
+  visible bool[B, N]); an absent label gives (nan, nan) and visible False."""
+  seg = np.asarray(segmentation)
+  b, h, w = seg.shape
+  cols = np.arange(w) + 0.5
+  rows = np.arange(h) + 0.5
+  centres = np.full((b, len(labels), 2), np.nan, np.float32)
+  visible = np.zeros((b, len(labels)), bool)
+  for n, label in enumerate(labels):
+    mask = seg == label  # [B, H, W]
+    count = mask.sum(axis=(1, 2))
+    visible[:, n] = count > 0
+    safe = np.maximum(count, 1)
+    centres[:, n, 0] = np.where(count > 0, (mask.sum(axis=1) * cols).sum(axis=1) / safe, np.nan)
+    centres[:, n, 1] = np.where(count > 0, (mask.sum(axis=2) * rows).sum(axis=1) / safe, np.nan)
+  return centres, visible
 
 
 def keypoint_summary(distances: np.ndarray, visible: Optional[np.ndarray] = None,

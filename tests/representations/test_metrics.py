@@ -136,6 +136,18 @@ def test_keypoint_distances():
   assert s["min_within"] == 0.0
 
 
+def test_mask_centroids():
+  seg = np.zeros((2, 4, 6), np.int32)
+  seg[0, 1:3, 2:4] = 1  # a 2 x 2 block: rows 1-2, cols 2-3 -> centre (3.0, 2.0)
+  seg[0, 0, 5] = 2      # one pixel: row 0, col 5 -> (5.5, 0.5)
+  seg[1, 3, 0:2] = 1    # rows 3, cols 0-1 -> (1.0, 3.5); label 2 absent
+  centres, visible = M.mask_centroids(seg, [1, 2])
+  np.testing.assert_allclose(centres[0], [[3.0, 2.0], [5.5, 0.5]])
+  np.testing.assert_allclose(centres[1, 0], [1.0, 3.5])
+  assert np.all(np.isnan(centres[1, 1]))
+  np.testing.assert_array_equal(visible, [[True, True], [True, False]])
+
+
 def test_select_dimensions_prefers_green_then_yellow():
   names = ["blue_x", "green_x", "green_y", "yellow_x", "yellow_y"]
   imp = np.zeros((6, 5))
