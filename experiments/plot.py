@@ -78,6 +78,11 @@ def pool_rows(cols: Dict[str, np.ndarray], weight: str,
   return {k: np.asarray(v, np.float64) for k, v in out.items()}
 
 
+def count_column(metric: str) -> str:
+  """The episodes.csv column counting the episodes behind `metric` (pinned_* have their own)."""
+  return "pinned_episodes" if metric.startswith("pinned_") else "episodes"
+
+
 def read_pooled(path: str, names: List[str], weight: str) -> Dict[str, np.ndarray]:
   """read_columns, then pool_rows by the episode-count column `weight` (when the CSV has it)."""
   header = []
@@ -93,8 +98,7 @@ def read_pooled(path: str, names: List[str], weight: str) -> Dict[str, np.ndarra
 def read_curve(path: str, metric: str) -> Optional[Tuple[np.ndarray, np.ndarray]]:
   """(env_steps, metric) of one episodes.csv, sorted by env steps, rows of few episodes pooled
   (pool_rows); None if empty."""
-  cols = read_pooled(path, ["env_steps", metric],
-                     "pinned_episodes" if metric.startswith("pinned_") else "episodes")
+  cols = read_pooled(path, ["env_steps", metric], count_column(metric))
   if not cols:
     return None
   order = np.argsort(cols["env_steps"], kind="stable")

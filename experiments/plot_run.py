@@ -22,7 +22,7 @@ from absl import app, flags  # noqa: E402  pylint: disable=wrong-import-position
 HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
   sys.path.insert(0, HERE)
-from plot import read_columns, read_pooled, save_figure  # noqa: E402  pylint: disable=wrong-import-position
+from plot import count_column, read_columns, read_pooled, save_figure  # noqa: E402  pylint: disable=wrong-import-position
 
 FLAGS = flags.FLAGS
 CURVES = (("episodes.csv", "success", "training episodes: success at end", "-"),
@@ -52,8 +52,7 @@ def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> L
     for filename, column, what, style in CURVES:
       path, names = os.path.join(workdir, filename), ["env_steps", "wall_clock_s", column]
       if filename == "episodes.csv":  # rows of few episodes pooled (plot.pool_rows)
-        cols = read_pooled(path, names, "pinned_episodes" if column.startswith("pinned_")
-                           else "episodes")
+        cols = read_pooled(path, names, count_column(column))
       else:
         cols = read_columns(path, names)
       if not cols:

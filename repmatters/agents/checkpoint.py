@@ -66,7 +66,7 @@ def _from_saveable(stored: Any, like: Any) -> Any:
   return jax.tree.map(restore, stored, like)
 
 
-def path_names(path) -> Tuple[str, ...]:
+def _path_names(path) -> Tuple[str, ...]:
   """A jax key path as the names orbax stores it under (attribute, dict key, index)."""
   names = []
   for k in path:
@@ -85,10 +85,11 @@ def _lookup(tree: Any, names: Sequence[str]) -> Any:
   return tree
 
 
-def stored_paths(raw: Any) -> set:
-  """Leaf paths (name tuples) of a restore_raw tree."""
-  leaves = jax.tree_util.tree_flatten_with_path(raw)[0]
-  return {path_names(p) for p, _ in leaves}
+def leaf_paths(tree: Any) -> set:
+  """Leaf paths of a tree as the name tuples orbax stores them under: a restore_raw tree and
+  the program's state of the same structure give the same set."""
+  leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+  return {_path_names(p) for p, _ in leaves}
 
 
 def graft(fresh: Any, raw: Any, keep_fresh: Sequence[Tuple[str, ...]]) -> Any:
@@ -98,7 +99,7 @@ def graft(fresh: Any, raw: Any, keep_fresh: Sequence[Tuple[str, ...]]) -> Any:
   keep = [tuple(k) for k in keep_fresh]
 
   def pick(path, ref):
-    names = path_names(path)
+    names = _path_names(path)
     if any(names[:len(k)] == k for k in keep):
       return ref
     try:
@@ -184,10 +185,7 @@ class Checkpointer:
     with ocp.Checkpointer(ocp.StandardCheckpointHandler()) as reader:
       metadata = reader.metadata(path)
       metadata = getattr(metadata, "item_metadata", metadata)
-      sharding = jax.sharding.SingleDeviceSharding(jax.devices()[0])
-      target = jax.tree.map(
-          lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=sharding), metadata)
-      out = reader.restore(path, args=ocp.args.StandardRestore(target))
+      out = reader.restore(path, args=ocp.args.StandardRestore(_abstract_saveable(metadata)))
     return out
 
   def read_meta(self, step: Optional[int] = None) -> Dict[str, Any]:

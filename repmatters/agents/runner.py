@@ -78,9 +78,8 @@ def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, A
     return checkpointer.restore(abstract)
   except Exception as err:  # pylint: disable=broad-except
     raw = checkpointer.restore_raw("state")
-    stored = {p[1:] for p in checkpoint_lib.stored_paths(raw) if p[:1] == ("env_state",)}
-    ours = {checkpoint_lib.path_names(p)[1:]
-            for p, _ in jax.tree_util.tree_flatten_with_path(abstract.env_state)[0]}
+    stored = checkpoint_lib.leaf_paths(raw.get("env_state", {}))
+    ours = checkpoint_lib.leaf_paths(abstract.env_state)
     if stored == ours:
       raise  # not an env-state mismatch: a different problem
     logging.warning("checkpoint env state differs from this program's (%d vs %d leaves; "

@@ -80,8 +80,9 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0)
       object_names = [str(i) for i in range(d.shape[1])]
     result["keypoints"] = metrics.keypoint_summary(d, v, threshold, object_names)
     if centroid_dists:
-      extra = metrics.keypoint_summary(
-          np.concatenate(centroid_dists), np.concatenate(centroid_visible), threshold, [n + "_centroid" for n in object_names])
+      extra = metrics.keypoint_summary(np.concatenate(centroid_dists),
+                                       np.concatenate(centroid_visible), threshold,
+                                       [n + "_centroid" for n in object_names])
       for k, val in extra.items():
         if k != "threshold_px":
           result["keypoints"][k if "_centroid" in k else "centroid_" + k] = val
