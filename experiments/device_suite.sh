@@ -9,9 +9,15 @@
 #                         evals.csv), then (at once) evaluate_representation.py and
 #                         embedding_range.py;
 #   study                 a slice of the paper's studies through run_sweep.py (see the stage)
-#   unpack                restores checkpoints of an earlier visit's pack (carried as runs/carry/)
-#   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz, and
-#                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts; 8 files return).
+#   unpack                restores checkpoints (and compile caches) of an earlier visit's pack
+#                         (carried as runs/carry/)
+#   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz,
+#                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts;
+#                         8 files return), and the compile caches into $OUT/cache.tar.gz (if < 15 MB).
+# Compiled programs persist in $RUNS/cache: JAX's compilation cache (programs that took over
+# $CACHE_MIN_COMPILE_S s to compile) and MuJoCo Warp's kernel cache, so that a later visit that
+# carries them back skips the compiles (minutes on a fresh machine: session 5, H100, the lift
+# program's first two chunks after a resume took 181 s instead of about 22 s).
 # Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION; MPS=1
 # starts CUDA MPS for the visit (quit on exit).
 # An item "agents+reps" of $STAGES runs those stages at once (start MPS with MPS=1).
@@ -26,6 +32,10 @@ cat "$OUT/versions.txt"
 STAGES=${STAGES:-"env experts render"}
 RUNS=${RUNS:-runs/device}
 mkdir -p "$RUNS"
+RUNS_ABS=$(cd "$RUNS" && pwd)
+export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$RUNS_ABS/cache/jax}
+export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=${CACHE_MIN_COMPILE_S:-5}
+export WARP_CACHE_PATH=${WARP_CACHE_PATH:-$RUNS_ABS/cache/warp}
 if [ "${MPS:-0}" = 1 ]; then   # CUDA MPS: concurrent processes share the GPU's SMs
   export CUDA_MPS_PIPE_DIRECTORY=/tmp/mps_pipe CUDA_MPS_LOG_DIRECTORY=/tmp/mps_log
   mkdir -p "$CUDA_MPS_PIPE_DIRECTORY" "$CUDA_MPS_LOG_DIRECTORY"
@@ -69,12 +79,17 @@ run_stage() {
       done
       wait_all "${pids[@]}"; echo "agents rc=$?"
       pids=()
+      # Two evaluations per task run at once: each gets at most 0.4 of the GPU memory (two at
+      # MEM_FRACTION=0.75 ran out of memory, H100, session 5), and an earlier visit's results
+      # are removed first so that a failed evaluation cannot print them as this visit's.
+      local eval_mem=${EVAL_MEM_FRACTION:-$(awk -v m="${MEM_FRACTION:-0.75}" 'BEGIN { print (m > 0.4) ? 0.4 : m }')}
       for task in ${TASKS:-lift}; do
-        XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout 150 python3 experiments/evaluate.py \
+        rm -f "$RUNS/agent_$task/eval_final.json" "$RUNS/agent_$task/eval_final_sampled.json"
+        XLA_PYTHON_CLIENT_MEM_FRACTION=$eval_mem timeout 150 python3 experiments/evaluate.py \
           --workdir="$RUNS/agent_$task" --num_envs=${EVAL_ENVS:-256} --all_tasks=false \
           --output="$RUNS/agent_$task/eval_final.json" > "$RUNS/agent_${task}_eval.log" 2>&1 &
         pids+=($!)
-        XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout 150 python3 experiments/evaluate.py \
+        XLA_PYTHON_CLIENT_MEM_FRACTION=$eval_mem timeout 150 python3 experiments/evaluate.py \
           --workdir="$RUNS/agent_$task" --num_envs=${EVAL_ENVS:-256} --all_tasks=false --sample_actions \
           --output="$RUNS/agent_$task/eval_final_sampled.json" > "$RUNS/agent_${task}_eval_sampled.log" 2>&1 &
         pids+=($!)
@@ -83,7 +98,9 @@ run_stage() {
       for task in ${TASKS:-lift}; do
         echo "== $task"; tail -2 "$RUNS/agent_$task/chunks.csv"
         for e in eval_final eval_final_sampled; do echo "-- $e"
-          grep -E "\"(success_rate|success_any_rate|success_tail_rate|final_main_reward|main_return|env_steps)\"" "$RUNS/agent_$task/$e.json"
+          if [ -f "$RUNS/agent_$task/$e.json" ]; then
+            grep -E "\"(success_rate|success_any_rate|success_tail_rate|final_main_reward|main_return|env_steps)\"" "$RUNS/agent_$task/$e.json"
+          else echo "no $e.json: the evaluation failed (agent_${task}_eval*.log)"; fi
         done
       done ;;
     dataset)
@@ -155,10 +172,15 @@ run_stage() {
       # Checkpoints a previous visit packed ($OUT/ckpts.tar.gz.part*), carried back as
       # $CKPT_PARTS_DIR (default runs/carry, git-ignored): restored under $RUNS to resume.
       local parts=${CKPT_PARTS_DIR:-runs/carry}
-      if ls "$parts"/ckpts.tar.gz.part* > /dev/null 2>&1; then
+      if ! compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && [ ! -f "$parts/cache.tar.gz" ]; then
+        echo "no $parts/ckpts.tar.gz.part* or $parts/cache.tar.gz to restore" >&2; return 1
+      fi
+      if compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null; then
         cat "$parts"/ckpts.tar.gz.part* | tar xz -C "$RUNS" && echo "restored:" && ls "$RUNS"
-      else
-        echo "no $parts/ckpts.tar.gz.part* to restore" >&2; return 1
+      fi
+      if [ -f "$parts/cache.tar.gz" ]; then
+        tar xzf "$parts/cache.tar.gz" -C "$RUNS" && echo "compile caches restored:" \
+          && du -sh "$RUNS"/cache/* 2>/dev/null
       fi ;;
     pack)
       (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
@@ -181,6 +203,12 @@ run_stage() {
            [ -n "$last" ] && echo "$c/$last" >> /tmp/ckpt.list && ls "$w"/*.json >> /tmp/ckpt.list 2>/dev/null
          done
          [ -s /tmp/ckpt.list ] && tar czf - -T /tmp/ckpt.list | split -b 15000000 - "$OUT/ckpts.tar.gz.part"
+       fi
+       # Compile caches (Warp's generated sources stay behind: its binaries and metadata suffice).
+       if [ "${PACK_CACHE:-1}" = 1 ] && [ -d cache ]; then
+         tar czf /tmp/cache.tar.gz --exclude="*.cu" --exclude="*.cpp" cache
+         if [ "$(stat -c %s /tmp/cache.tar.gz)" -lt 15000000 ]; then mv /tmp/cache.tar.gz "$OUT/"
+         else echo "compile caches: $(du -sh cache | cut -f1), $(stat -c %s /tmp/cache.tar.gz) bytes packed: not returned"; fi
        fi)
       ls -la "$OUT" ;;
     *) echo "unknown stage $stage" >&2; return 2 ;;

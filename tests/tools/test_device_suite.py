@@ -1,0 +1,58 @@
+"""experiments/device_suite.sh: compile caches and checkpoints travel between visits (pack, unpack)."""
+
+import os
+import subprocess
+import tarfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SUITE = os.path.join(ROOT, "experiments", "device_suite.sh")
+
+
+def _suite(tmp_path, runs, out, stages, **env):
+  full = dict(os.environ, RUNS=str(runs), OUT=str(out), STAGES=stages, **env)
+  full.pop("JAX_COMPILATION_CACHE_DIR", None)
+  full.pop("WARP_CACHE_PATH", None)
+  return subprocess.run(["bash", SUITE], cwd=tmp_path, env=full, capture_output=True, text=True,
+                        timeout=120)
+
+
+def test_caches_and_checkpoints_round_trip(tmp_path):
+  runs = tmp_path / "visit1"
+  for path, text in [("cache/jax/jit_train-abc123", "executable"),
+                     ("cache/warp/wp_smooth_1a2b/smooth.sm90.cubin", "cubin"),
+                     ("cache/warp/wp_smooth_1a2b/smooth.cu", "source"),
+                     ("agent_lift/checkpoints/4096/state", "weights"),
+                     ("agent_lift/checkpoints/2048/state", "older"),
+                     ("agent_lift/chunks.csv", "env_steps\n4096\n")]:
+    (runs / path).parent.mkdir(parents=True, exist_ok=True)
+    (runs / path).write_text(text)
+  out = tmp_path / "out1"
+  proc = _suite(tmp_path, runs, out, "pack")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  with tarfile.open(out / "cache.tar.gz") as tar:
+    names = set(tar.getnames())
+  assert "cache/jax/jit_train-abc123" in names
+  assert "cache/warp/wp_smooth_1a2b/smooth.sm90.cubin" in names
+  assert "cache/warp/wp_smooth_1a2b/smooth.cu" not in names  # Warp's sources stay behind
+  parts = sorted(p.name for p in out.iterdir() if p.name.startswith("ckpts.tar.gz.part"))
+  assert parts
+
+  # The next visit carries the returned files as runs/carry and unpacks them.
+  carry = tmp_path / "runs" / "carry"
+  carry.mkdir(parents=True)
+  for name in parts + ["cache.tar.gz"]:
+    (carry / name).write_bytes((out / name).read_bytes())
+  runs2 = tmp_path / "visit2"
+  proc = _suite(tmp_path, runs2, tmp_path / "out2", "unpack")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert "compile caches restored" in proc.stdout
+  assert (runs2 / "cache/jax/jit_train-abc123").read_text() == "executable"
+  assert (runs2 / "cache/warp/wp_smooth_1a2b/smooth.sm90.cubin").read_text() == "cubin"
+  assert (runs2 / "agent_lift/checkpoints/4096/state").read_text() == "weights"
+  assert not (runs2 / "agent_lift/checkpoints/2048").exists()  # only the newest travels
+
+
+def test_unpack_without_anything_to_restore_fails(tmp_path):
+  (tmp_path / "runs" / "carry").mkdir(parents=True)
+  proc = _suite(tmp_path, tmp_path / "visit", tmp_path / "out", "unpack")
+  assert "no runs/carry/ckpts.tar.gz.part* or runs/carry/cache.tar.gz to restore" in proc.stderr
