@@ -11,6 +11,10 @@ Reports (JSON at --output, default <workdir>/eval_<size>.json, and a table):
   ground-truth factors an image determines (data.states.identifiable_factors: cube
   and TCP yaws modulo their symmetry instead of quaternions; MIG over the 29 raw
   factors as mig_<tag>_raw). Data: --dataset_dir (default: the one trained on) split 'test'.
+  The same MIG / DCI on --independent_frames scenes of the split whose factors are drawn
+  independently (`data.independent`: the robot of one step, each cube from another; the
+  disentanglement metrics assume independent factors, which trajectory frames lack), as
+  mig_<tag>_independent etc.
 """
 
 import json
@@ -36,6 +40,9 @@ _SEED = flags.DEFINE_integer("seed", 0, "Seed of the held-out split.")
 _OUTPUT = flags.DEFINE_string("output", "", "JSON path.")
 _THRESHOLD = flags.DEFINE_float("threshold_px", evaluation.KEYPOINT_THRESHOLD_PX,
                                 "Keypoint distance threshold.")
+_INDEPENDENT_FRAMES = flags.DEFINE_integer(
+    "independent_frames", -1, "Scenes with independent factors for MIG / DCI (-1: --num_frames, "
+    "0: none).")
 _KEYPOINT_IMAGE_SIZE = flags.DEFINE_integer("keypoint_image_size", 0,
                                             "Express keypoint distances at this image size.")
 
@@ -53,8 +60,13 @@ def main(argv):
             camera=camera, split="test")
   single = sources.make_source(dataset_dir, pairs=False, **kw)
   pairs = sources.make_source(dataset_dir, pairs=True, **kw) if rep.paired else None
+  n_ind = _NUM_FRAMES.value if _INDEPENDENT_FRAMES.value < 0 else _INDEPENDENT_FRAMES.value
+  n_ind = n_ind if dataset_dir else 0   # synthetic squares: their factors are independent already
+  independent = (sources.make_source(dataset_dir, pairs=False, factor_sampling="independent",
+                                     segmentation=False, **kw) if n_ind else None)
   result = evaluation.evaluate(rep, params, single, pairs, _NUM_FRAMES.value, _THRESHOLD.value,
-                    _KEYPOINT_IMAGE_SIZE.value)
+                               _KEYPOINT_IMAGE_SIZE.value, independent=independent,
+                               independent_frames=n_ind)
   result["workdir"] = os.path.abspath(_WORKDIR.value)
   result["dataset_dir"] = dataset_dir
   output = _OUTPUT.value or os.path.join(_WORKDIR.value, f"eval_{rep.size}.json")

@@ -17,10 +17,12 @@ from typing import Any, Dict, Iterator, Optional, Sequence, Tuple
 import jax
 import numpy as np
 
+from repmatters.data import independent
 from repmatters.data import shards
 from repmatters.data import states
 
 SPLITS = ("train", "eval", "test", "all")
+FACTOR_SAMPLING = ("trajectory", "independent")
 SPLIT_PERIOD = 20     # episode id % 20: 18 -> eval, 19 -> test, others -> train
 FACTOR_FIELDS = ("cube_pos", "cube_quat", "tcp_pos", "tcp_quat", "gripper")
 READ_FIELDS = ("qpos",) + FACTOR_FIELDS + ("rewards", "phase")
@@ -138,6 +140,9 @@ class FrameSource:
   episode seen by one camera; 'factors' (of source), 'target_factors', 'camera', 'episode',
   'source_step', 'target_step'}.
   Each frame's camera is drawn uniformly from `cameras` (fixed when there is one).
+  `factor_sampling="independent"` (single frames only) composes each frame from the robot of
+  one step and each cube of another (`independent.compose`: factors drawn independently, for
+  MIG / DCI); 'episode' and 'step' are then the robot's.
   """
 
   object_names = states.CUBES
@@ -145,7 +150,13 @@ class FrameSource:
   def __init__(self, dataset: Dataset, *, batch_size: int, cameras: Sequence[str] = ("front_left",),
                image_size: Optional[int] = None, pairs: bool = False, seed: int = 0,
                split: str = "train", segmentation: bool = True, max_offset: Optional[int] = None,
-               shadows: bool = False):
+               shadows: bool = False, factor_sampling: str = "trajectory"):
+    if factor_sampling not in FACTOR_SAMPLING:
+      raise ValueError("factor_sampling must be one of %s, got %r" % (FACTOR_SAMPLING,
+                                                                      factor_sampling))
+    if pairs and factor_sampling != "trajectory":
+      raise ValueError("frame pairs come from trajectories (factor_sampling='trajectory')")
+    self.factor_sampling = factor_sampling
     self.dataset = dataset
     self.batch_size = int(batch_size)
     self.cameras = states.camera_slots(cameras)
@@ -189,17 +200,23 @@ class FrameSource:
       tgt = np.clip(steps + off, 0, valid - 1)
     return rows * t + tgt
 
-  def _frames(self, index: np.ndarray, cam: np.ndarray) -> Dict[str, jax.Array]:
-    qpos = jax.device_put(self.dataset.steps["qpos"][index])
+  def _frames(self, index: np.ndarray, cam: np.ndarray, qpos=None) -> Dict[str, jax.Array]:
+    qpos = jax.device_put(self.dataset.steps["qpos"][index] if qpos is None else qpos)
     return self._render(qpos, jax.device_put(cam.astype(np.int32)))
 
   def _make(self) -> Dict[str, Any]:
     b = self.batch_size
     t = self.dataset.episode_length
-    index = self._indices(b)
+    qpos = None
+    if self.factor_sampling == "independent":
+      qpos, factors, sources = independent.compose(self.dataset, self._valid, b, self._rng)
+      index = sources[:, 0]
+    else:
+      index = self._indices(b)
+      factors = self.dataset.factors(index)
     cam = self._rng.integers(0, len(self.cameras), b).astype(np.int32)
     out = {"camera": cam, "episode": self.dataset.episodes["ep_id"][index // t],
-           "factors": jax.device_put(self.dataset.factors(index))}
+           "factors": jax.device_put(factors)}
     if self.pairs:
       target = self._targets(index)
       out["source"] = self._frames(index, cam)["images"]
@@ -208,12 +225,12 @@ class FrameSource:
       out["source_step"] = (index % t).astype(np.int32)
       out["target_step"] = (target % t).astype(np.int32)
       return out
-    fr = self._frames(index, cam)
+    fr = self._frames(index, cam, qpos)
     out.update(images=fr["images"], object_centres=fr["object_centres"],
                object_visible=fr["object_visible"], step=(index % t).astype(np.int32))
     if self.segmentation:
       out["segmentation"] = fr["segmentation"]
-    if "rewards" in self.dataset.steps:
+    if "rewards" in self.dataset.steps and qpos is None:
       out["rewards"] = jax.device_put(self.dataset.steps["rewards"][index])
     return out
 

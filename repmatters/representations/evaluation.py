@@ -31,8 +31,32 @@ def _batches(source, num):
     yield b
 
 
-def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0):
-  """Metrics dict of rep on `num_frames` frames of the sources."""
+def _disentanglement(rep, codes, raw_factors, factor_names, suffix=""):
+  """MIG (identifiable and raw factors) and DCI of the full and the selected embedding."""
+  factors, _ = _identifiable(raw_factors, factor_names)
+  result = {}
+  for tag, idx in (("full", None), ("selected", rep.selection)):
+    if tag == "selected" and idx is None:
+      continue
+    c = codes if idx is None else codes[:, list(idx)]
+    m = metrics.mig(c, factors)
+    dc = metrics.dci(c, factors)
+    result[f"mig_{tag}{suffix}"] = m["mig"]
+    result[f"mig_{tag}_raw{suffix}"] = metrics.mig(c, raw_factors)["mig"]
+    result[f"mig_per_factor_{tag}{suffix}"] = np.asarray(m["mig_per_factor"]).tolist()
+    for k in ("disentanglement", "completeness", "informativeness"):
+      result[f"dci_{k}_{tag}{suffix}"] = dc[k]
+  return result
+
+
+def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0,
+             independent=None, independent_frames=None):
+  """Metrics dict of rep on `num_frames` frames of the sources.
+
+  `independent` (optional): a source of scenes with independently drawn factors
+  (`factor_sampling="independent"`); MIG / DCI on `independent_frames` (default `num_frames`)
+  of them get the suffix '_independent'.
+  """
   codes, factors, mse, ari, dists, visible = [], [], [], [], [], []
   centroid_dists, centroid_visible = [], []
   rng = jax.random.PRNGKey(0)
@@ -86,17 +110,15 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0)
       for k, val in extra.items():
         if k != "threshold_px":
           result["keypoints"][k if "_centroid" in k else "centroid_" + k] = val
-  for tag, idx in (("full", None), ("selected", rep.selection)):
-    if tag == "selected" and idx is None:
-      continue
-    c = codes if idx is None else codes[:, list(idx)]
-    m = metrics.mig(c, factors)
-    dc = metrics.dci(c, factors)
-    result[f"mig_{tag}"] = m["mig"]
-    result[f"mig_{tag}_raw"] = metrics.mig(c, raw_factors)["mig"]
-    result[f"mig_per_factor_{tag}"] = np.asarray(m["mig_per_factor"]).tolist()
-    for k in ("disentanglement", "completeness", "informativeness"):
-      result[f"dci_{k}_{tag}"] = dc[k]
+  result.update(_disentanglement(rep, codes, raw_factors, single.factor_names))
+  if independent is not None:
+    codes, raw = [], []
+    for b in _batches(independent, independent_frames or num_frames):
+      codes.append(np.asarray(rep.encode_full(params, b["images"])))
+      raw.append(np.asarray(b["factors"]))
+    result["independent_frames"] = int(sum(len(c) for c in codes))
+    result.update(_disentanglement(rep, np.concatenate(codes), np.concatenate(raw),
+                                   independent.factor_names, suffix="_independent"))
   if rep.selection is not None:
     result["selection"] = list(rep.selection)
     result["selected_names"] = list(rep.selected_names)

@@ -14,10 +14,13 @@ from repmatters.representations import synthetic
 
 
 def make_source(dataset_dir: Optional[str], *, image_size: int, batch_size: int, pairs: bool,
-                seed: int, camera: str = "front_left", split: str = "train"
+                seed: int, camera: str = "front_left", split: str = "train", **kwargs
                 ) -> interface.BatchSource:
-  """A BatchSource of `batch_size` frames (or frame pairs) of one camera."""
+  """A BatchSource of `batch_size` frames (or frame pairs) of one camera; `kwargs` go to the
+  dataset's source (e.g. factor_sampling=, segmentation=)."""
   if not dataset_dir:
+    if kwargs:
+      raise ValueError("options %s need a dataset_dir" % sorted(kwargs))
     # Different default seeds per split keep evaluation frames apart from training ones.
     offset = {"train": 0, "eval": 1_000_003, "test": 2_000_003}.get(split, 3_000_017)
     return synthetic.MovingSquares(image_size=image_size, batch_size=batch_size, pairs=pairs,
@@ -32,4 +35,4 @@ def make_source(dataset_dir: Optional[str], *, image_size: int, batch_size: int,
         "repmatters.data has no representation_source(dataset_dir, camera=, image_size=, "
         "batch_size=, pairs=, seed=, split=) returning a representations.BatchSource")
   return hook(dataset_dir, camera=camera, image_size=image_size, batch_size=batch_size,
-              pairs=pairs, seed=seed, split=split)
+              pairs=pairs, seed=seed, split=split, **kwargs)

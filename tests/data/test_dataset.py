@@ -22,6 +22,7 @@ import pytest
 
 from repmatters.data import export
 from repmatters.data import generate
+from repmatters.data import independent
 from repmatters.data import reader
 from repmatters.data import shards
 from repmatters.data import states
@@ -358,3 +359,26 @@ def test_warp_impl_generates_the_same_episodes(built, tmp_path):
   for r in range(2):
     np.testing.assert_allclose(w.episode(r)["qpos"][0], j.episode(r)["qpos"][0], atol=2e-3)
     np.testing.assert_allclose(w.episode(r)["tcp_pos"], j.episode(r)["tcp_pos"][:4], atol=3e-3)
+
+
+def test_independent_scenes_render_their_factors(built):
+  """Composed scenes (robot of one step, each cube of another): the factors a FrameSource gives
+  are those of the rendered qpos, recomputed by kinematics."""
+  root, _ = built
+  ds = reader.Dataset(str(root / "behaviours"))
+  src = reader.FrameSource(ds, batch_size=8, cameras=CAMS, image_size=SIZE, seed=4, split="all",
+                           factor_sampling="independent")
+  b = next(src)
+  assert b["images"].shape == (8, SIZE, SIZE, 3) and b["factors"].shape == (8, 29)
+  assert "rewards" not in b       # the stored rewards belong to the robot's step, not the scene
+  qpos, factors, sources = independent.compose(ds, ds.valid_steps(ds.split_rows("all")), 16,
+                                                np.random.default_rng(0))
+  assert (sources[:, 1:] != sources[:, :1]).any()
+  view = states.SceneView()
+  d = jax.vmap(view.kinematics)(jax.numpy.asarray(qpos))
+  recomputed = states.factor_vector_np(jax.device_get(jax.vmap(view.factors)(d)))
+  np.testing.assert_allclose(recomputed, factors, atol=1e-3)
+  with pytest.raises(ValueError, match="trajectories"):
+    reader.FrameSource(ds, batch_size=8, pairs=True, factor_sampling="independent")
+  with pytest.raises(ValueError, match="factor_sampling"):
+    reader.FrameSource(ds, batch_size=8, factor_sampling="shuffled")
