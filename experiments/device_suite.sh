@@ -42,6 +42,10 @@ if [ "${MPS:-0}" = 1 ]; then   # CUDA MPS: concurrent processes share the GPU's 
   nvidia-cuda-mps-control -d && echo "MPS on"
   trap 'echo quit | nvidia-cuda-mps-control' EXIT
 fi
+# A $REP_MODELS item "model[:flag=value[,flag=value]]" -> its workdir name under $RUNS and flags.
+rep_workdir() { local opts=""; [[ $1 == *:* ]] && opts=_$(echo "${1#*:}" | tr -d '=.' | tr ',' '_')
+                echo "rep_${1%%:*}$opts"; }
+rep_flags() { [[ $1 == *:* ]] && echo "${1#*:}" | tr ',' '\n' | sed 's/^/--/' | tr '\n' ' '; true; }
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 run_stage() {
   local stage=$1 pids
@@ -109,41 +113,46 @@ run_stage() {
         --progress=false --json_out="$RUNS/dataset_summary.json" ${DS_FLAGS:-} 2>&1 | tail -2 ;;
     reps)
       pids=()
-      for model in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+      # An item of $REP_MODELS is a model name, optionally with flags of train_representation.py:
+      # "beta_vae_disentangled:beta=4" trains with --beta=4 in $RUNS/rep_beta_vae_disentangled_beta4.
+      for item in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+        model=${item%%:*}; w=$(rep_workdir "$item")
         XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${REP_S:-300} + 150 )) \
           python3 experiments/train_representation.py --model=$model --size=${REP_SIZE:-full} \
-          --dataset_dir="$RUNS/dataset" --workdir="$RUNS/rep_$model" --steps=${REP_STEPS:-1000000} \
+          --dataset_dir="$RUNS/dataset" --workdir="$RUNS/$w" --steps=${REP_STEPS:-1000000} \
           --stop_after_s=${REP_S:-300} --figure_every=${REP_FIGURE_EVERY:-5000} \
           --steps_per_call=${REP_STEPS_PER_CALL:-10} --eval_every_s=${REP_EVAL_EVERY_S:-60} \
-          ${REP_FLAGS:-} \
-          > "$RUNS/rep_$model.log" 2>&1 &
+          ${REP_FLAGS:-} $(rep_flags "$item") \
+          > "$RUNS/$w.log" 2>&1 &
         pids+=($!)
       done
       wait_all "${pids[@]}"; echo "reps rc=$?"
       pids=()
-      for model in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+      for item in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+        model=${item%%:*}; w=$(rep_workdir "$item")
         ( XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout ${REP_EVAL_TIMEOUT:-240} \
-            python3 experiments/evaluate_representation.py --workdir="$RUNS/rep_$model" \
-            --num_frames=${REP_EVAL_FRAMES:-2048} > "$RUNS/rep_${model}_eval.log" 2>&1
+            python3 experiments/evaluate_representation.py --workdir="$RUNS/$w" \
+            --num_frames=${REP_EVAL_FRAMES:-2048} > "$RUNS/${w}_eval.log" 2>&1
           # Small / Medium ranges of the one shared model; a per-size model has only its own.
           case $model in beta_vae_disentangled|monet|transporter) sizes=${RANGE_SIZES:-small medium} ;;
                          *) sizes=${REP_SIZE:-full} ;; esac
           for size in $sizes; do
             XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout 120 \
               python3 experiments/embedding_range.py --model=$model --size=$size \
-              --representation_dir="$RUNS/rep_$model" --dataset_dir="$RUNS/dataset" \
-              --num_batches=${RANGE_BATCHES:-100} >> "$RUNS/rep_${model}_eval.log" 2>&1
+              --representation_dir="$RUNS/$w" --dataset_dir="$RUNS/dataset" \
+              --num_batches=${RANGE_BATCHES:-100} >> "$RUNS/${w}_eval.log" 2>&1
           done ) &
         pids+=($!)
       done
       wait_all "${pids[@]}"
       python3 experiments/plot_representation.py --out="$RUNS/suite_figures/representation_bars" \
         --workdirs=$(for m in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
-                       [ -d "$RUNS/rep_$m" ] && printf "%s," "$RUNS/rep_$m"; done | sed 's/,$//') \
+                       w=$(rep_workdir "$m"); [ -d "$RUNS/$w" ] && printf "%s," "$RUNS/$w"; done | sed 's/,$//') \
         2>&1 | tail -2
-      for model in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
-        echo "== $model"; tail -c 300 "$RUNS/rep_$model.log"; echo
-        grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/rep_${model}_eval.log" | tail -24
+      for item in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+        w=$(rep_workdir "$item")
+        echo "== $item"; tail -c 300 "$RUNS/$w.log"; echo
+        grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/${w}_eval.log" | tail -30
       done ;;
     study)
       # A slice of the paper's studies ($STUDY, e.g. scheduling:lift or inputs:lift:small) with

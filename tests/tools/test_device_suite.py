@@ -56,3 +56,29 @@ def test_unpack_without_anything_to_restore_fails(tmp_path):
   (tmp_path / "runs" / "carry").mkdir(parents=True)
   proc = _suite(tmp_path, tmp_path / "visit", tmp_path / "out", "unpack")
   assert "no runs/carry/ckpts.tar.gz.part* or runs/carry/cache.tar.gz to restore" in proc.stderr
+
+
+def test_rep_model_items_carry_their_own_flags_and_workdirs(tmp_path):
+  """REP_MODELS="model:flag=value" trains, evaluates and ranges in rep_<model>_<flagvalue>."""
+  bindir = tmp_path / "bin"
+  bindir.mkdir()
+  log = tmp_path / "calls.log"
+  fake = bindir / "python3"
+  fake.write_text("#!/bin/bash\necho \"$*\" >> %s\n" % log)
+  fake.chmod(0o755)
+  runs = tmp_path / "runs_dev"
+  proc = _suite(tmp_path, runs, tmp_path / "out", "reps",
+                REP_MODELS="transporter beta_vae_disentangled:beta=4", REP_S="1",
+                PATH="%s:%s" % (bindir, os.environ["PATH"]))
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  calls = log.read_text().splitlines()
+  train = [c for c in calls if "train_representation.py" in c]
+  assert len(train) == 2
+  beta = [c for c in train if "--model=beta_vae_disentangled" in c][0]
+  assert "--beta=4" in beta and "--workdir=%s/rep_beta_vae_disentangled_beta4" % runs in beta
+  tp = [c for c in train if "--model=transporter" in c][0]
+  assert "--beta" not in tp and "--workdir=%s/rep_transporter " % runs in tp + " "
+  evals = [c for c in calls if "evaluate_representation.py" in c]
+  assert any("rep_beta_vae_disentangled_beta4" in c for c in evals)
+  ranges = [c for c in calls if "embedding_range.py" in c and "_beta4" in c]
+  assert ranges and all("--model=beta_vae_disentangled " in c + " " for c in ranges)
