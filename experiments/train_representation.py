@@ -111,30 +111,6 @@ def write_figure(rep, params, batch, step, writer):
   return path
 
 
-class CsvLog:
-  """Appends one row per log step to <workdir>/log.csv; the header is fixed by the first row."""
-
-  def __init__(self, path: str):
-    self.path = path
-    self.fields = None
-    if os.path.exists(path):
-      with open(path) as f:
-        header = f.readline().strip()
-      self.fields = header.split(",") if header else None
-
-  def write(self, row: dict):
-    if self.fields is None:
-      self.fields = list(row)
-      with open(self.path, "w") as f:
-        f.write(",".join(self.fields) + "\n")
-    with open(self.path, "a") as f:
-      f.write(",".join(_fmt(row.get(k, "")) for k in self.fields) + "\n")
-
-
-def _fmt(v) -> str:
-  return f"{v:.6g}" if isinstance(v, float) else str(v)
-
-
 class _NoWriter:
   """Stands in for tensorboardX's SummaryWriter where tensorboardX is not installed."""
 
@@ -166,12 +142,17 @@ class PeriodicEvaluation:
     self.rep = rep
     self.single = sources.make_source(_DATASET_DIR.value, pairs=False, **kw)
     self.pairs = sources.make_source(_DATASET_DIR.value, pairs=True, **kw) if rep.paired else None
-    self.log = CsvLog(os.path.join(workdir, "evals.csv"))
+    # MIG / DCI also on scenes with independent factors (data.independent; dataset runs only).
+    self.independent = (sources.make_source(_DATASET_DIR.value, pairs=False, segmentation=False,
+                                            factor_sampling="independent", **kw)
+                        if _DATASET_DIR.value else None)
+    self.log = train.CsvLog(os.path.join(workdir, "evals.csv"))
 
   def __call__(self, params, step: int, train_wall_s: float) -> dict:
     t = time.time()
     result = evaluation.evaluate(self.rep, params, self.single, self.pairs, _EVAL_FRAMES.value,
-                                 threshold=evaluation.KEYPOINT_THRESHOLD_PX)
+                                 threshold=evaluation.KEYPOINT_THRESHOLD_PX,
+                                 independent=self.independent)
     row = {"step": step, "train_wall_s": train_wall_s, "eval_s": time.time() - t,
            **evaluation.scalars(result)}
     self.log.write(row)
@@ -226,7 +207,7 @@ def main(argv):
     state, put_batch = train.data_parallel(state, _NUM_DEVICES.value)
     frames_per_step = batch_size * (2 if rep.paired else 1)
     bar = tqdm.tqdm(total=_STEPS.value, initial=start, desc=f"{name}/{size}", unit="step")
-    log = CsvLog(os.path.join(workdir, "log.csv"))
+    log = train.CsvLog(os.path.join(workdir, "log.csv"))
     t_start = t_last = t_ckpt = time.time()
     wall_before = float(meta.get("train_wall_s", 0.0))
     n_last = done = start
