@@ -47,6 +47,9 @@ _CAMERA = flags.DEFINE_string("camera", "front_left", "Camera of the dataset.")
 _LEARNING_RATE = flags.DEFINE_float("learning_rate", None, "Override the learning rate.")
 _BETA = flags.DEFINE_float("beta", None, "Override beta (VAEs, MONet).")
 _CONFIG = flags.DEFINE_string("config", "", "JSON dict of further make() overrides.")
+_PAIR_EPISODES = flags.DEFINE_enum(
+    "pair_episodes", "same", ["same", "any"],
+    "Frame pairs (Transporter): both frames from one episode, or the target from any episode.")
 _LOG_EVERY = flags.DEFINE_integer("log_every", 50, "Steps between scalar logs.")
 _NUM_DEVICES = flags.DEFINE_integer("num_devices", 0, "Data-parallel devices (0: all local ones).")
 _FIGURE_EVERY = flags.DEFINE_integer("figure_every", 1000, "Steps between figures.")
@@ -175,16 +178,21 @@ def main(argv):
   per_call = _STEPS_PER_CALL.value
   if per_call < 1:
     raise app.UsageError("--steps_per_call must be >= 1, got %d" % per_call)
+  pair_kw = ({"pair_episodes": _PAIR_EPISODES.value}
+             if rep.paired and _PAIR_EPISODES.value != "same" else {})
+  if pair_kw and not _DATASET_DIR.value:
+    raise app.UsageError("--pair_episodes=%s needs --dataset_dir" % _PAIR_EPISODES.value)
   source = sources.make_source(_DATASET_DIR.value, image_size=_IMAGE_SIZE.value,
                                batch_size=batch_size * per_call, pairs=rep.paired,
-                               seed=_SEED.value, camera=_CAMERA.value, split="train")
+                               seed=_SEED.value, camera=_CAMERA.value, split="train", **pair_kw)
   eval_source = sources.make_source(_DATASET_DIR.value, image_size=_IMAGE_SIZE.value,
                                     batch_size=min(batch_size, 16), pairs=rep.paired,
                                     seed=_SEED.value, camera=_CAMERA.value, split="eval")
   figure_batch = next(eval_source)
   meta = {"name": name, "size": model_size, "image_size": _IMAGE_SIZE.value, "overrides": over,
           "config": dict(rep.config), "batch_size": batch_size, "seed": _SEED.value,
-          "data": {"dataset_dir": _DATASET_DIR.value, "camera": _CAMERA.value},
+          "data": {"dataset_dir": _DATASET_DIR.value, "camera": _CAMERA.value,
+                   "pair_episodes": _PAIR_EPISODES.value},
           "factor_names": list(source.factor_names), "selection": {}}
 
   ckpt = train.Checkpointer(train.checkpoint_dir(workdir))

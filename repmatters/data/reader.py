@@ -23,6 +23,7 @@ from repmatters.data import states
 
 SPLITS = ("train", "eval", "test", "all")
 FACTOR_SAMPLING = ("trajectory", "independent")
+PAIR_EPISODES = ("same", "any")
 SPLIT_PERIOD = 20     # episode id % 20: 18 -> eval, 19 -> test, others -> train
 FACTOR_FIELDS = ("cube_pos", "cube_quat", "tcp_pos", "tcp_quat", "gripper")
 READ_FIELDS = ("qpos",) + FACTOR_FIELDS + ("rewards", "phase")
@@ -138,11 +139,14 @@ class FrameSource:
   'step': i32[B], 'rewards': f32[B, 8]}.
   Pairs (`pairs=True`, Transporter): {'source', 'target': u8[B, H, W, 3], two frames of one
   episode seen by one camera; 'factors' (of source), 'target_factors', 'camera', 'episode',
-  'source_step', 'target_step'}.
+  'source_step', 'target_step', 'target_episode'}.
   Each frame's camera is drawn uniformly from `cameras` (fixed when there is one).
   `factor_sampling="independent"` (single frames only) composes each frame from the robot of
   one step and each cube of another (`independent.compose`: factors drawn independently, for
-  MIG / DCI); 'episode' and 'step' are then the robot's.
+  MIG / DCI); 'episode' and 'step' are then the robot's. `pair_episodes="any"` draws a pair's
+  target from any episode of the split (the paper's appendix: source and target frames "sampled
+  randomly from buffers ... extracted from different episodes"), so every object moves between
+  the two frames; the default "same" keeps both in one episode.
   """
 
   object_names = states.CUBES
@@ -150,13 +154,19 @@ class FrameSource:
   def __init__(self, dataset: Dataset, *, batch_size: int, cameras: Sequence[str] = ("front_left",),
                image_size: Optional[int] = None, pairs: bool = False, seed: int = 0,
                split: str = "train", segmentation: bool = True, max_offset: Optional[int] = None,
-               shadows: bool = False, factor_sampling: str = "trajectory"):
+               shadows: bool = False, factor_sampling: str = "trajectory",
+               pair_episodes: str = "same"):
     if factor_sampling not in FACTOR_SAMPLING:
       raise ValueError("factor_sampling must be one of %s, got %r" % (FACTOR_SAMPLING,
                                                                       factor_sampling))
     if pairs and factor_sampling != "trajectory":
       raise ValueError("frame pairs come from trajectories (factor_sampling='trajectory')")
+    if pair_episodes not in PAIR_EPISODES:
+      raise ValueError("pair_episodes must be one of %s, got %r" % (PAIR_EPISODES, pair_episodes))
+    if pair_episodes == "any" and max_offset is not None:
+      raise ValueError("max_offset bounds pairs within one episode (pair_episodes='same')")
     self.factor_sampling = factor_sampling
+    self.pair_episodes = pair_episodes
     self.dataset = dataset
     self.batch_size = int(batch_size)
     self.cameras = states.camera_slots(cameras)
@@ -189,7 +199,10 @@ class FrameSource:
     return np.concatenate(out)
 
   def _targets(self, source: np.ndarray) -> np.ndarray:
-    """A step of the same episode for each source step (within +-max_offset if set)."""
+    """A step of the same episode for each source step (within +-max_offset if set), or with
+    pair_episodes='any' a step of any episode of the split."""
+    if self.pair_episodes == "any":
+      return self._rng.choice(self._valid, len(source))
     t = self.dataset.episode_length
     rows, steps = source // t, source % t
     valid = self.dataset.episodes["ep_valid"][rows].astype(np.int64)
@@ -224,6 +237,7 @@ class FrameSource:
       out["target_factors"] = jax.device_put(self.dataset.factors(target))
       out["source_step"] = (index % t).astype(np.int32)
       out["target_step"] = (target % t).astype(np.int32)
+      out["target_episode"] = self.dataset.episodes["ep_id"][target // t]
       return out
     fr = self._frames(index, cam, qpos)
     out.update(images=fr["images"], object_centres=fr["object_centres"],

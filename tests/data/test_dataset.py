@@ -257,6 +257,25 @@ def test_pairs_stay_inside_one_episode(checked):
                             pairs=True, max_offset=2)
   b = next(near)
   assert np.all(np.abs(b["target_step"] - b["source_step"]) <= 2)
+  np.testing.assert_array_equal(b["target_episode"], b["episode"])
+
+
+def test_pairs_across_episodes(checked):
+  ds = checked
+  src = reader.FrameSource(ds, batch_size=16, cameras=CAMS, image_size=SIZE, seed=3, split="all",
+                           pairs=True, pair_episodes="any")
+  crossed = 0
+  for _ in range(2):
+    b = next(src)
+    t_idx = b["target_episode"] * T + b["target_step"]
+    np.testing.assert_array_equal(np.asarray(b["target"]), _images_at(ds, t_idx, b["camera"]))
+    np.testing.assert_array_equal(np.asarray(b["target_factors"]), ds.factors(t_idx))
+    crossed += int(np.sum(b["target_episode"] != b["episode"]))
+  assert crossed > 8                       # 4 episodes: about 3 in 4 pairs cross
+  with pytest.raises(ValueError, match="pair_episodes"):
+    reader.FrameSource(ds, batch_size=8, pairs=True, pair_episodes="other")
+  with pytest.raises(ValueError, match="max_offset"):
+    reader.FrameSource(ds, batch_size=8, pairs=True, pair_episodes="any", max_offset=2)
 
 
 def test_epochs_shuffle_every_step_once_and_seed_determines(checked):
