@@ -27,7 +27,9 @@ FLAGS = flags.FLAGS
 # (evals.csv column, panel title, bar or None)
 METRICS = (("fg_ari", "MONet foreground ARI", 0.85),
            ("keypoints/min_within", "keypoint within 2 px, worst cube (fraction of frames)", 0.9),
-           ("mig_full", "MIG (identifiable factors)", None),
+           ("mig_full", "MIG (identifiable factors, trajectory frames)", None),
+           ("mig_full_independent", "MIG (identifiable factors, scenes with independent factors)",
+            None),
            ("reconstruction_mse", "reconstruction MSE", None))
 
 

@@ -19,8 +19,8 @@ def _workdir(tmp_path, name, text):
 
 
 def test_panels_and_binary(tmp_path):
-  monet = _workdir(tmp_path, "rep_monet", "step,train_wall_s,eval_s,fg_ari,mig_full\n"
-                   "100,60,2,0.5,0.1\n200,120,2,0.9,\n")
+  monet = _workdir(tmp_path, "rep_monet", "step,train_wall_s,eval_s,fg_ari,mig_full,"
+                   "mig_full_independent\n100,60,2,0.5,0.1,0.2\n200,120,2,0.9,,0.3\n")
   vae = _workdir(tmp_path, "rep_vae", "step,train_wall_s,eval_s,reconstruction_mse\n10,30,1,0.01\n")
   out = str(tmp_path / "fig" / "bars")
   paths = plot_representation.plot([monet, vae], ["monet", "vae"], out)
