@@ -72,7 +72,8 @@ def compose(dataset, steps: np.ndarray, num: int, rng: np.random.Generator,
   qpos = np.array(dataset.steps["qpos"][robot], np.float32)
   for c, cols in enumerate(cube_cols):
     qpos[:, cols] = dataset.steps["qpos"][cubes[:, c]][:, cols]
-  fields = {"tcp_pos": dataset.steps["tcp_pos"][robot], "tcp_quat": dataset.steps["tcp_quat"][robot],
+  fields = {"tcp_pos": dataset.steps["tcp_pos"][robot],
+            "tcp_quat": dataset.steps["tcp_quat"][robot],
             "gripper": dataset.steps["gripper"][robot],
             "cube_pos": _own_cube_pos(dataset, cubes),
             "cube_quat": _own(dataset, "cube_quat", cubes)}

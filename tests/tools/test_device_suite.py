@@ -1,4 +1,4 @@
-"""experiments/device_suite.sh: compile caches and checkpoints travel between visits (pack, unpack)."""
+"""experiments/device_suite.sh: caches and checkpoints travel between visits; REP_MODELS items."""
 
 import os
 import subprocess
