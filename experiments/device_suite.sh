@@ -160,9 +160,12 @@ run_stage() {
       # $STUDY_RUN_S seconds (an unfinished run resumes in a later call on the same machine;
       # sweep checkpoints are too big to pack), on the models the
       # reps stage trained ($RUNS/rep_<model>, linked as <root>/<name>[_<size>]).
+      # LINK_<model>=<workdir> picks another workdir for a model (e.g. the beta sweep's best:
+      # LINK_beta_vae_disentangled=rep_beta_vae_disentangled_beta4).
       mkdir -p "$RUNS/representations"
       for m in beta_vae_disentangled monet transporter; do
-        [ -d "$RUNS/rep_$m" ] && ln -sfn "../rep_$m" "$RUNS/representations/$m"
+        link="LINK_$m"; w=${!link:-rep_$m}
+        [ -d "$RUNS/$w" ] && ln -sfn "../$w" "$RUNS/representations/$m"
       done
       [ -d "$RUNS/rep_beta_vae_entangled" ] && \
         ln -sfn ../rep_beta_vae_entangled "$RUNS/representations/beta_vae_entangled_${REP_SIZE:-full}"

@@ -82,3 +82,23 @@ def test_rep_model_items_carry_their_own_flags_and_workdirs(tmp_path):
   assert any("rep_beta_vae_disentangled_beta4" in c for c in evals)
   ranges = [c for c in calls if "embedding_range.py" in c and "_beta4" in c]
   assert ranges and all("--model=beta_vae_disentangled " in c + " " for c in ranges)
+
+
+def test_study_links_the_chosen_workdirs(tmp_path):
+  """The study stage links each model's workdir (LINK_<model> overrides) for run_sweep.py."""
+  bindir = tmp_path / "bin"
+  bindir.mkdir()
+  (bindir / "python3").write_text("#!/bin/bash\necho \"$*\" >> %s\n" % (tmp_path / "calls.log"))
+  (bindir / "python3").chmod(0o755)
+  runs = tmp_path / "runs_dev"
+  for w in ("rep_monet", "rep_beta_vae_disentangled", "rep_beta_vae_disentangled_beta4"):
+    (runs / w).mkdir(parents=True)
+  proc = _suite(tmp_path, runs, tmp_path / "out", "study",
+                LINK_beta_vae_disentangled="rep_beta_vae_disentangled_beta4",
+                PATH="%s:%s" % (bindir, os.environ["PATH"]))
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  links = runs / "representations"
+  assert os.readlink(links / "beta_vae_disentangled") == "../rep_beta_vae_disentangled_beta4"
+  assert os.readlink(links / "monet") == "../rep_monet"
+  assert not (links / "transporter").exists()
+  assert "run_sweep.py" in (tmp_path / "calls.log").read_text()
