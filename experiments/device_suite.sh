@@ -113,9 +113,10 @@ run_stage() {
         --progress=false --json_out="$RUNS/dataset_summary.json" ${DS_FLAGS:-} 2>&1 | tail -2 ;;
     reps)
       pids=()
+      local models=${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}
       # An item of $REP_MODELS is a model name, optionally with flags of train_representation.py:
       # "beta_vae_disentangled:beta=4" trains with --beta=4 in $RUNS/rep_beta_vae_disentangled_beta4.
-      for item in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+      for item in $models; do
         model=${item%%:*}; w=$(rep_workdir "$item")
         XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${REP_S:-300} + 150 )) \
           python3 experiments/train_representation.py --model=$model --size=${REP_SIZE:-full} \
@@ -128,7 +129,7 @@ run_stage() {
       done
       wait_all "${pids[@]}"; echo "reps rc=$?"
       pids=()
-      for item in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+      for item in $models; do
         model=${item%%:*}; w=$(rep_workdir "$item")
         ( XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout ${REP_EVAL_TIMEOUT:-240} \
             python3 experiments/evaluate_representation.py --workdir="$RUNS/$w" \
@@ -146,10 +147,10 @@ run_stage() {
       done
       wait_all "${pids[@]}"
       python3 experiments/plot_representation.py --out="$RUNS/suite_figures/representation_bars" \
-        --workdirs=$(for m in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+        --workdirs=$(for m in $models; do
                        w=$(rep_workdir "$m"); [ -d "$RUNS/$w" ] && printf "%s," "$RUNS/$w"; done | sed 's/,$//') \
         2>&1 | tail -2
-      for item in ${REP_MODELS:-beta_vae_entangled beta_vae_disentangled monet transporter}; do
+      for item in $models; do
         w=$(rep_workdir "$item")
         echo "== $item"; tail -c 300 "$RUNS/$w.log"; echo
         grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/${w}_eval.log" | tail -30
@@ -184,10 +185,11 @@ run_stage() {
       # Checkpoints a previous visit packed ($OUT/ckpts.tar.gz.part*), carried back as
       # $CKPT_PARTS_DIR (default runs/carry, git-ignored): restored under $RUNS to resume.
       local parts=${CKPT_PARTS_DIR:-runs/carry}
-      if ! compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && [ ! -f "$parts/cache.tar.gz" ]; then
+      local ckpts=0; compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && ckpts=1
+      if [ $ckpts = 0 ] && [ ! -f "$parts/cache.tar.gz" ]; then
         echo "no $parts/ckpts.tar.gz.part* or $parts/cache.tar.gz to restore" >&2; return 1
       fi
-      if compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null; then
+      if [ $ckpts = 1 ]; then
         cat "$parts"/ckpts.tar.gz.part* | tar xz -C "$RUNS" && echo "restored:" && ls "$RUNS"
       fi
       if [ -f "$parts/cache.tar.gz" ]; then

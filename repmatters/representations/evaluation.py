@@ -31,9 +31,9 @@ def _batches(source, num):
     yield b
 
 
-def _disentanglement(rep, codes, raw_factors, factor_names, suffix=""):
-  """MIG (identifiable and raw factors) and DCI of the full and the selected embedding."""
-  factors, _ = _identifiable(raw_factors, factor_names)
+def _disentanglement(rep, codes, factors, raw_factors, suffix=""):
+  """MIG (identifiable `factors` and `raw_factors`) and DCI of the full and the selected
+  embedding."""
   result = {}
   for tag, idx in (("full", None), ("selected", rep.selection)):
     if tag == "selected" and idx is None:
@@ -110,15 +110,17 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0,
       for k, val in extra.items():
         if k != "threshold_px":
           result["keypoints"][k if "_centroid" in k else "centroid_" + k] = val
-  result.update(_disentanglement(rep, codes, raw_factors, single.factor_names))
+  result.update(_disentanglement(rep, codes, factors, raw_factors))
   if independent is not None:
-    codes, raw = [], []
+    ind_codes, ind_raw = [], []
     for b in _batches(independent, independent_frames or num_frames):
-      codes.append(np.asarray(rep.encode_full(params, b["images"])))
-      raw.append(np.asarray(b["factors"]))
-    result["independent_frames"] = int(sum(len(c) for c in codes))
-    result.update(_disentanglement(rep, np.concatenate(codes), np.concatenate(raw),
-                                   independent.factor_names, suffix="_independent"))
+      ind_codes.append(np.asarray(rep.encode_full(params, b["images"])))
+      ind_raw.append(np.asarray(b["factors"]))
+    ind_codes, ind_raw = np.concatenate(ind_codes), np.concatenate(ind_raw)
+    result["independent_frames"] = int(len(ind_codes))
+    result.update(_disentanglement(rep, ind_codes,
+                                   _identifiable(ind_raw, independent.factor_names)[0], ind_raw,
+                                   suffix="_independent"))
   if rep.selection is not None:
     result["selection"] = list(rep.selection)
     result["selected_names"] = list(rep.selected_names)

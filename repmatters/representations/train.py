@@ -203,8 +203,8 @@ def data_parallel(state: TrainState, num_devices: int):
 
 
 class CsvLog:
-  """Appends one row per call to a CSV (log.csv, evals.csv); a row with new fields (a resumed run of
-  a newer version) widens the header, earlier rows keeping those fields empty."""
+  """Appends one row per call to a CSV (log.csv, evals.csv); a row with new fields (a resumed
+  run of a newer version) widens the header, earlier rows keeping those fields empty."""
 
   def __init__(self, path: str):
     self.path = path
