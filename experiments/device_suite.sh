@@ -83,28 +83,29 @@ run_stage() {
       done
       wait_all "${pids[@]}"; echo "agents rc=$?"
       pids=()
-      # Two evaluations per task run at once: each gets at most 0.4 of the GPU memory (two at
+      # Three evaluations per task run at once (greedy, sampled actions, scheduled by the
+      # learned SAC-Q table): each gets at most 0.3 of the GPU memory (two at
       # MEM_FRACTION=0.75 ran out of memory, H100, session 5), and an earlier visit's results
       # are removed first so that a failed evaluation cannot print them as this visit's.
-      local eval_mem=${EVAL_MEM_FRACTION:-$(awk -v m="${MEM_FRACTION:-0.75}" 'BEGIN { print (m > 0.4) ? 0.4 : m }')}
+      local eval_mem=${EVAL_MEM_FRACTION:-$(awk -v m="${MEM_FRACTION:-0.75}" 'BEGIN { print (m > 0.3) ? 0.3 : m }')}
+      local evals="eval_final:greedy eval_final_sampled:--sample_actions eval_final_scheduled:--scheduled"
       for task in ${TASKS:-lift}; do
-        rm -f "$RUNS/agent_$task/eval_final.json" "$RUNS/agent_$task/eval_final_sampled.json"
-        XLA_PYTHON_CLIENT_MEM_FRACTION=$eval_mem timeout 150 python3 experiments/evaluate.py \
-          --workdir="$RUNS/agent_$task" --num_envs=${EVAL_ENVS:-256} --all_tasks=false \
-          --output="$RUNS/agent_$task/eval_final.json" > "$RUNS/agent_${task}_eval.log" 2>&1 &
-        pids+=($!)
-        XLA_PYTHON_CLIENT_MEM_FRACTION=$eval_mem timeout 150 python3 experiments/evaluate.py \
-          --workdir="$RUNS/agent_$task" --num_envs=${EVAL_ENVS:-256} --all_tasks=false --sample_actions \
-          --output="$RUNS/agent_$task/eval_final_sampled.json" > "$RUNS/agent_${task}_eval_sampled.log" 2>&1 &
-        pids+=($!)
+        for e in $evals; do
+          rm -f "$RUNS/agent_$task/${e%%:*}.json"
+          local flag=${e#*:}; [ "$flag" = greedy ] && flag=""
+          XLA_PYTHON_CLIENT_MEM_FRACTION=$eval_mem timeout 150 python3 experiments/evaluate.py \
+            --workdir="$RUNS/agent_$task" --num_envs=${EVAL_ENVS:-256} --all_tasks=false $flag \
+            --output="$RUNS/agent_$task/${e%%:*}.json" > "$RUNS/agent_${task}_${e%%:*}.log" 2>&1 &
+          pids+=($!)
+        done
       done
       wait_all "${pids[@]}"
       for task in ${TASKS:-lift}; do
         echo "== $task"; tail -2 "$RUNS/agent_$task/chunks.csv"
-        for e in eval_final eval_final_sampled; do echo "-- $e"
+        for e in $evals; do e=${e%%:*}; echo "-- $e"
           if [ -f "$RUNS/agent_$task/$e.json" ]; then
             grep -E "\"(success_rate|success_any_rate|success_tail_rate|final_main_reward|main_return|env_steps)\"" "$RUNS/agent_$task/$e.json"
-          else echo "no $e.json: the evaluation failed (agent_${task}_eval*.log)"; fi
+          else echo "no $e.json: the evaluation failed (agent_${task}_$e.log)"; fi
         done
       done ;;
     dataset)

@@ -7,6 +7,7 @@ learner batch are sharded over that many devices (sharding.py). `run_evaluation`
 newest policy and runs the jitted greedy evaluation.
 """
 
+import collections
 import json
 import logging
 import os
@@ -14,6 +15,7 @@ import time
 from typing import Any, Dict, Optional, Sequence, Tuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from repmatters.agents import checkpoint as checkpoint_lib
@@ -186,9 +188,11 @@ def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
 
 def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, seed: int = 1,
                    gif_path: Optional[str] = None, output: Optional[str] = None,
-                   sample_actions: bool = False) -> Dict[str, Any]:
+                   sample_actions: bool = False, scheduled: bool = False) -> Dict[str, Any]:
   """Greedy (or, with sample_actions, stochastic) evaluation of the newest checkpoint of a
-  workdir; writes JSON (and a GIF)."""
+  workdir; writes JSON (and a GIF). With `scheduled`, the main task's episodes run the
+  intentions the checkpoint's SAC-Q table rates best, segment by segment (train.make_train's
+  evaluate), and the JSON counts the intention sequences run."""
   spec = experiment.read_spec(workdir)
   if spec is None:
     raise FileNotFoundError("no %s in %s" % (experiment.SPEC_FILE, workdir))
@@ -202,19 +206,31 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   policy, meta = checkpointer.restore_policy(
       {"policy_params": abstract.learner.policy_params,
        "normalizer": abstract.learner.normalizer})
+  q_table = None
+  if scheduled:
+    if config.scheduler == "uniform":
+      raise ValueError("%s trained with the uniform scheduler: it has no table to schedule "
+                       "with" % workdir)
+    q_table = jnp.asarray(checkpointer.restore_raw("state")["scheduler"]["q_table"])
   checkpointer.close()
   main = trainer.inputs.main_task
   others = tuple(t for t in range(len(trainer.task_names)) if t != main)
-  tasks = (main,) + (others if all_tasks else ())
+  tasks = (main,) + (others if all_tasks and not scheduled else ())
   start = time.time()
   results = trainer.evaluate(policy["policy_params"], policy["normalizer"], key,
                              num_envs_per_task=num_envs, tasks=tasks, record_frames=want_frames,
-                             sample_actions=sample_actions)
+                             sample_actions=sample_actions, q_table=q_table)
   results = jax.device_get(results)
   out = evaluation_summary(results, trainer.task_names, main)
   out["env_steps"] = meta.get("env_steps")
   out["num_envs_per_task"] = num_envs
   out["actions"] = "sampled" if sample_actions else "greedy"
+  out["intentions"] = "scheduled" if scheduled else "one task per episode"
+  if scheduled:
+    names = trainer.task_names
+    sequences = collections.Counter(" > ".join(names[t] for t in row if t >= 0)
+                                    for row in np.asarray(results["intentions"]))
+    out["scheduled_sequences"] = dict(sequences.most_common())
   out["eval_wall_clock_s"] = time.time() - start
   if want_frames:
     write_gif(results["frames"], gif_path)

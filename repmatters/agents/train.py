@@ -259,9 +259,15 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   def evaluate(policy_params: Any, normalizer: normalizer_lib.NormalizerState, key: jax.Array,
                num_envs_per_task: int = config.eval_envs,
                tasks: Optional[Sequence[int]] = None, record_frames: bool = False,
-               sample_actions: bool = False):
+               sample_actions: bool = False, q_table: Optional[jax.Array] = None):
     """Greedy (mean action) episodes of each listed task's policy, `num_envs_per_task` each
     (with sample_actions, actions drawn from the policy as when acting in training).
+
+    With a scheduler `q_table` f32[J, H, P, K] (SAC-Q's learned table, from a checkpoint) the
+    episodes are scheduled instead, as SAC-Q acts: at each segment boundary every env runs the
+    intention with the highest value in the main task's table given the intentions run so far
+    (the main task where that row was never visited); `tasks` must then be the main task alone,
+    and the result adds 'intentions' int32[E, H], the sequence each env ran.
 
     Returns per listed task t: 'returns' [T, K] mean episode return of every task under policy t,
     'success' [T] main-task success at the episode's last step, 'success_any' [T] at any step,
@@ -274,6 +280,10 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     num_listed = task_ids.shape[0]
     total = num_listed * num_envs_per_task
     intention = jnp.repeat(task_ids, num_envs_per_task)  # [E]
+    scheduled = q_table is not None
+    if scheduled and tuple(tasks or ()) != (inputs.main_task,):
+      raise ValueError("a scheduled evaluation lists the main task alone, got tasks=%r" % (tasks,))
+    history = jnp.full((total, scheduler.num_segments), -1, jnp.int32)  # [E, H]
     env_state = env_reset(jax.random.split(key, total))
     # With JAX's default PRNG split(key, n)[i] equals fold_in(key, i): the action noise takes
     # child `total`, which no env's reset key is (fold_in(key, t) was reset key t).
@@ -284,7 +294,10 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     tail_start = episode_length - max(1, episode_length // 10)
 
     def step(carry, t):
-      env_state, alive, returns, success, success_any, tail, final_reward = carry
+      (env_state, alive, returns, success, success_any, tail, final_reward, intention,
+       history) = carry
+      if scheduled:
+        intention, history = greedy_schedule(q_table, t, intention, history)
       agent_obs = _sanitize(observe(env_state.obs))
       mean, std = learner.policy_apply(params, norm, agent_obs)
       action = _select_head(mean, intention)
@@ -303,12 +316,13 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       final_reward = jnp.where(alive > 0, rewards[:, main], final_reward)
       alive = alive * (1.0 - done.astype(jnp.float32))
       frame = env_state.obs["images"][0] if record_frames else None
-      return (stepped, alive, returns, success, success_any, tail, final_reward), frame
+      return (stepped, alive, returns, success, success_any, tail, final_reward, intention,
+              history), frame
 
     zeros = jnp.zeros((total,))
     carry = (env_state, jnp.ones((total,)), jnp.zeros((total, num_tasks)), zeros, zeros, zeros,
-             zeros)
-    (_, _, returns, success, success_any, tail, final_reward), frames = jax.lax.scan(
+             zeros, intention, history)
+    (_, _, returns, success, success_any, tail, final_reward, _, history), frames = jax.lax.scan(
         step, carry, jnp.arange(episode_length))
     per_task = lambda x: jnp.mean(x.reshape((num_listed, num_envs_per_task) + x.shape[1:]), 1)
     out = {"tasks": task_ids, "returns": per_task(returns), "success": per_task(success),
@@ -317,7 +331,23 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
            "final_main_reward": per_task(final_reward)}
     if record_frames:
       out["frames"] = frames
+    if scheduled:
+      out["intentions"] = history
     return out
+
+  def greedy_schedule(q_table, t, intention, history):
+    """At segment boundaries, the best next intention of the main task's table per env."""
+    segment = jnp.minimum(t // scheduler.switch_every, scheduler.num_segments - 1)
+    boundary = (t % scheduler.switch_every == 0) & (t // scheduler.switch_every <
+                                                     scheduler.num_segments)
+    segments = jnp.full(intention.shape, segment, jnp.int32)
+    code = scheduler.prefix_code(history, segments)  # [E]
+    table = inputs.main_task if q_table.shape[0] > 1 else 0
+    values = q_table[table, segment, code]  # [E, K]
+    best = jnp.where(jnp.any(values != 0, axis=-1), jnp.argmax(values, axis=-1),
+                     inputs.main_task).astype(jnp.int32)
+    history = jnp.where(boundary, history.at[:, segment].set(best), history)
+    return jnp.where(boundary, best, intention), history
 
   jit_init = jax.jit(init)
 

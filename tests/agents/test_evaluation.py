@@ -75,3 +75,25 @@ def test_pinned_envs_episode_statistics():
                            ScriptedSuccess(episode_length=38)).chunk(
           trainer.init(jax.random.PRNGKey(0)))[1], trainer.task_names)
   assert "pinned_episodes" not in unpinned
+
+
+def test_scheduled_episodes_follow_the_tables_best_row_then_the_main_task():
+  # 12 steps in segments of 4: H = 3 segments, keys of the last 2 intentions (base K + 1 = 4).
+  config = TINY.replace(scheduler="sacq")
+  trainer = train_lib.make_train(config, PointMass(episode_length=12))
+  sched = trainer.scheduler
+  state = trainer.init(jax.random.PRNGKey(0))
+  q = np.zeros((1, sched.num_segments, sched.num_prefixes, 3), np.float32)
+  q[0, 0, 0] = [0.1, 0.3, 0.2]          # segment 0 (no prefix): 'right'
+  q[0, 1, 1 + 1] = [0.4, 0.0, 0.1]      # segment 1 after 'right': 'near'
+  # segment 2 after ('right', 'near'): code (0 + 1) + (1 + 1) * 4 = 9 never visited -> main.
+  q[0, 2, 3] = [0.9, 0.0, 0.0]          # a row of another prefix is not read
+  out = jax.device_get(trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                                        jax.random.PRNGKey(1), num_envs_per_task=2, tasks=(2,),
+                                        q_table=jnp.asarray(q)))
+  np.testing.assert_array_equal(out["intentions"], [[1, 0, 2], [1, 0, 2]])
+  np.testing.assert_array_equal(out["tasks"], [2])
+  with np.testing.assert_raises(ValueError):
+    trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                     jax.random.PRNGKey(1), num_envs_per_task=2, tasks=(0, 2),
+                     q_table=jnp.asarray(q))
