@@ -28,6 +28,7 @@ import jax
 import numpy as np
 import tqdm
 
+from repmatters import csv_log
 from repmatters import representations
 from repmatters.representations import evaluation
 from repmatters.representations import figures
@@ -149,7 +150,7 @@ class PeriodicEvaluation:
     self.independent = (sources.make_source(_DATASET_DIR.value, pairs=False, segmentation=False,
                                             factor_sampling="independent", **kw)
                         if _DATASET_DIR.value else None)
-    self.log = train.CsvLog(os.path.join(workdir, "evals.csv"))
+    self.log = csv_log.CsvLog(os.path.join(workdir, "evals.csv"))
 
   def __call__(self, params, step: int, train_wall_s: float) -> dict:
     t = time.time()
@@ -215,7 +216,7 @@ def main(argv):
     state, put_batch = train.data_parallel(state, _NUM_DEVICES.value)
     frames_per_step = batch_size * (2 if rep.paired else 1)
     bar = tqdm.tqdm(total=_STEPS.value, initial=start, desc=f"{name}/{size}", unit="step")
-    log = train.CsvLog(os.path.join(workdir, "log.csv"))
+    log = csv_log.CsvLog(os.path.join(workdir, "log.csv"))
     t_start = t_last = t_ckpt = time.time()
     wall_before = float(meta.get("train_wall_s", 0.0))
     n_last = done = start

@@ -4,10 +4,12 @@ import csv
 import os
 from typing import Dict, Optional, Sequence
 
+from repmatters.csv_log import CsvLog
 
 CHUNK_COLUMNS = ("env_steps", "wall_clock_s", "num_updates", "perf/env_steps_per_s",
                  "perf/updates_per_s", "eval/success", "eval/main_return", "eval/success_any",
-                 "eval/success_tail", "eval/final_main_reward")
+                 "eval/success_tail", "eval/final_main_reward", "eval/scheduled_success",
+                 "eval/scheduled_main_return")
 
 # Episodes of the envs pinned to the main task (config.main_task_fraction > 0), else empty.
 PINNED_COLUMNS = ("pinned_episodes", "pinned_success", "pinned_success_any")
@@ -29,8 +31,9 @@ class TrainLogger:
 
   episodes.csv has one row per chunk in which episodes finished: env_steps, wall_clock_s,
   episodes, success, success_any, return_<task> for every task and PINNED_COLUMNS. chunks.csv has one row per
-  chunk (CHUNK_COLUMNS; eval columns empty when no evaluation ran), so the figures survive where
-  tensorboardX is not installed. Both append on resume.
+  chunk (CHUNK_COLUMNS; eval columns empty when no evaluation ran; a resumed run of an older
+  version's file widens its header), so the figures survive where tensorboardX is not
+  installed. Both append on resume.
   """
 
   def __init__(self, workdir: str, task_names: Sequence[str], tensorboard: bool = True):
@@ -42,7 +45,7 @@ class TrainLogger:
                     list(PINNED_COLUMNS))
     self._csv_file, self._csv = _open_csv(self.csv_path, self.columns)
     self.chunks_path = os.path.join(workdir, "chunks.csv")
-    self._chunks_file, self._chunks = _open_csv(self.chunks_path, CHUNK_COLUMNS)
+    self._chunks = CsvLog(self.chunks_path)
     self._tb = None
     if tensorboard:
       try:
@@ -64,9 +67,10 @@ class TrainLogger:
         if key != "env_steps":
           self._tb.add_scalar(key, value, step)
       self._tb.flush()
-    self._chunks.writerow([step, "%.3f" % wall_clock_s] +
-                          ["" if values.get(k) is None else values[k] for k in CHUNK_COLUMNS[2:]])
-    self._chunks_file.flush()
+    row = {"env_steps": step, "wall_clock_s": "%.3f" % wall_clock_s}
+    row.update({k: "" if values.get(k) is None else repr(float(values[k]))
+                for k in CHUNK_COLUMNS[2:]})
+    self._chunks.write(row)
     if summary.get("episodes", 0) > 0:
       row = [step, "%.3f" % wall_clock_s, int(summary["episodes"]), summary["success"],
              summary["success_any"]]
@@ -77,6 +81,5 @@ class TrainLogger:
 
   def close(self) -> None:
     self._csv_file.close()
-    self._chunks_file.close()
     if self._tb is not None:
       self._tb.close()

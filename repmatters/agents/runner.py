@@ -155,6 +155,14 @@ def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
         rates["eval/success_any"] = ev["success_any_rate"]
         rates["eval/success_tail"] = ev["success_tail_rate"]
         rates["eval/final_main_reward"] = ev["final_main_reward"]
+        if trainer.config.scheduler != "uniform":  # the agent as SAC-Q runs it (evaluate.py)
+          results = trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                                     jax.random.fold_in(key, chunks),
+                                     tasks=(trainer.inputs.main_task,),
+                                     q_table=state.scheduler.q_table)
+          ev = evaluation_summary(results, trainer.task_names, trainer.inputs.main_task)
+          rates["eval/scheduled_success"] = ev["success_rate"]
+          rates["eval/scheduled_main_return"] = ev["main_return"]
       log.write(summary, elapsed(), rates)
       if bar is not None:
         bar.update(int(summary["env_steps"]) - steps_before)

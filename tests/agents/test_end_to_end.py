@@ -64,6 +64,7 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
   assert all(float(r["perf/env_steps_per_s"]) > 0 for r in chunk_rows)
   assert chunk_rows[0]["eval/success"] == ""
   assert all(0.0 <= float(r["eval/success"]) <= 1.0 for r in chunk_rows[1:])
+  assert all(0.0 <= float(r["eval/scheduled_success"]) <= 1.0 for r in chunk_rows[1:])
   summary = json.loads(out)
   assert summary["env_steps"] == 3 * steps_per_chunk
   assert summary["num_updates"] > 0
@@ -83,6 +84,16 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
     assert set(task) == {"return", "returns_all_tasks", "success", "success_any", "success_tail",
                          "final_main_reward"}
   assert os.path.getsize(gif) > 0
+
+  # The same checkpoint run as SAC-Q acts: intentions from its table, one sequence per env.
+  _run(["experiments/evaluate.py", "--workdir=" + workdir, "--num_envs=4", "--scheduled",
+        "--output=" + out_json], cache)
+  with open(out_json) as f:
+    result = json.load(f)
+  assert result["intentions"] == "scheduled" and set(result["tasks"]) == {"reach"}
+  assert sum(result["scheduled_sequences"].values()) == 4
+  for sequence in result["scheduled_sequences"]:
+    assert len(sequence.split(" > ")) == 4  # 16 steps in segments of 4
 
   # What the improved SAC-Q scheduler learned, read back from the checkpoint.
   table_json = str(tmp_path / "scheduler_table.json")

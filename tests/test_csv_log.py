@@ -1,15 +1,15 @@
-"""train.CsvLog: rows append across restarts; new fields widen the header without losing rows."""
+"""csv_log.CsvLog: rows append across restarts; new fields widen the header without losing rows."""
 
 import csv
 
-from repmatters.representations import train
+from repmatters.csv_log import CsvLog
 
 
 def test_new_fields_widen_the_header(tmp_path):
   path = str(tmp_path / "evals.csv")
-  log = train.CsvLog(path)
+  log = CsvLog(path)
   log.write({"step": 1, "mig": 0.5})
-  log = train.CsvLog(path)                              # a resumed run, a newer version
+  log = CsvLog(path)                              # a resumed run, a newer version
   log.write({"step": 2, "mig": 0.25, "mig_independent": 0.125})
   log.write({"step": 3, "mig_independent": 1.0})
   with open(path) as f:
