@@ -35,11 +35,10 @@ def summarize(workdir: str, table: int = -1, top: int = 5):
     raise FileNotFoundError("no checkpoints under %s" % workdir)
   ckpt = checkpoint_lib.Checkpointer(ckpt_dir)
   meta = ckpt.read_meta()
-  state = ckpt.restore_raw("state")
+  sched = ckpt.restore_scheduler()
   ckpt.close()
   names = list(meta["task_names"])
   cfg = meta["config"]
-  sched = state["scheduler"]
   q = np.asarray(sched["q_table"])  # [J, H, P, K]
   k = len(names)
   if cfg["scheduler"] == "uniform":

@@ -1,11 +1,13 @@
 """Orbax checkpoints of the whole training state, plus a small policy-only item.
 
-A checkpoint step holds three items:
+A checkpoint step holds four items:
 - 'state': the TrainState (learner params, optimiser states, duals, target params, obs
   normaliser, replay contents and metadata, env state, scheduler state, episode trackers, rng,
   counters), or the same without the replay contents when `save_replay=False` (the replay then
   restarts empty on resume and the learner waits for `min_replay_steps` again);
 - 'policy': {'policy_params', 'normalizer'}, enough for evaluation;
+- 'scheduler': the scheduler state alone (its Q-table for `evaluate.py --scheduled`), so that
+  reading it does not read the replay;
 - 'meta': JSON (config, task names, env steps, wall-clock...).
 Typed PRNG key arrays are stored as their key data and rebuilt on restore. Zero-size arrays (e.g.
 `data.act` of a model without activations; orbax 0.12.4 refuses to save them) are stored as a
@@ -141,6 +143,8 @@ class Checkpointer:
              "meta": ocp.args.JsonSave(meta)}
     if hasattr(state, "learner"):
       items["policy"] = ocp.args.StandardSave(_to_saveable(policy_tree(state)))
+    if hasattr(state, "scheduler"):   # small: evaluate.py --scheduled reads only this item
+      items["scheduler"] = ocp.args.StandardSave(_to_saveable(state.scheduler))
     self.manager.save(step, args=ocp.args.Composite(**items))
     self.manager.wait_until_finished()
 
@@ -187,6 +191,16 @@ class Checkpointer:
       metadata = getattr(metadata, "item_metadata", metadata)
       out = reader.restore(path, args=ocp.args.StandardRestore(_abstract_saveable(metadata)))
     return out
+
+  def restore_scheduler(self, step: Optional[int] = None) -> Dict[str, Any]:
+    """The scheduler state of a checkpoint as stored (dict of arrays): from its small
+    'scheduler' item, or (checkpoints written before that item existed) from the whole state."""
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    if os.path.isdir(os.path.join(self.directory, str(step), "scheduler")):
+      return self.restore_raw("scheduler", step)
+    return self.restore_raw("state", step)["scheduler"]
 
   def read_meta(self, step: Optional[int] = None) -> Dict[str, Any]:
     step = self.latest_step() if step is None else step

@@ -219,7 +219,7 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
     if config.scheduler == "uniform":
       raise ValueError("%s trained with the uniform scheduler: it has no table to schedule "
                        "with" % workdir)
-    q_table = jnp.asarray(checkpointer.restore_raw("state")["scheduler"]["q_table"])
+    q_table = jnp.asarray(checkpointer.restore_scheduler()["q_table"])
   checkpointer.close()
   main = trainer.inputs.main_task
   others = tuple(t for t in range(len(trainer.task_names)) if t != main)

@@ -39,6 +39,10 @@ def test_restored_state_continues_exactly(tmp_path):
   policy, _ = ckpt.restore_policy({"policy_params": kept.learner.policy_params,
                                    "normalizer": kept.learner.normalizer})
   _assert_trees_equal(policy["policy_params"], kept.learner.policy_params)
+  # The scheduler item alone (what evaluate.py --scheduled reads, not the replay).
+  sched = ckpt.restore_scheduler()
+  np.testing.assert_array_equal(sched["q_table"], np.asarray(kept.scheduler.q_table))
+  np.testing.assert_array_equal(sched["history"], np.asarray(kept.scheduler.history))
   ckpt.close()
   # The resumed chunk and the uninterrupted one agree to the bit.
   resumed, metrics_resumed = trainer.chunk(restored)
@@ -56,6 +60,22 @@ def test_restored_state_continues_exactly(tmp_path):
       "features"].shape
   _assert_trees_equal(restored.learner, straight.learner)
   _assert_trees_equal(restored.scheduler, straight.scheduler)
+
+
+def test_scheduler_of_a_checkpoint_without_its_own_item(tmp_path):
+  """Checkpoints written before the 'scheduler' item existed: read from the whole state."""
+  import shutil  # pylint: disable=import-outside-toplevel
+  trainer = train_lib.make_train(TINY, PointMass(episode_length=8))
+  state = trainer.init(jax.random.PRNGKey(4))
+  state = state.replace(scheduler=state.scheduler.replace(
+      q_table=jnp.arange(state.scheduler.q_table.size, dtype=jnp.float32).reshape(
+          state.scheduler.q_table.shape)))
+  ckpt = Checkpointer(str(tmp_path / "old"), save_replay=False)
+  ckpt.save(7, state, {})
+  shutil.rmtree(tmp_path / "old" / "7" / "scheduler")
+  np.testing.assert_array_equal(ckpt.restore_scheduler()["q_table"],
+                                np.asarray(state.scheduler.q_table))
+  ckpt.close()
 
 
 @struct.dataclass
