@@ -171,6 +171,22 @@ run_stage() {
       done
       [ -d "$RUNS/rep_beta_vae_entangled" ] && \
         ln -sfn ../rep_beta_vae_entangled "$RUNS/representations/beta_vae_entangled_${REP_SIZE:-full}"
+      # Tasks generated from the untrained models need their embedding range on the dataset
+      # (sweeps.Run.representation_dir): colour segmentation is one model, random projection
+      # one per size.
+      pids=()
+      for size in small medium; do
+        for m in colour_segmentation random_projection; do
+          d="$RUNS/representations/$m"; [ $m = random_projection ] && d="${d}_$size"
+          [ -f "$d/range_$size.json" ] && continue
+          mkdir -p "$d"
+          timeout 150 python3 experiments/embedding_range.py --model=$m --size=$size \
+            --representation_dir="$d" --dataset_dir="$RUNS/dataset" \
+            --num_batches=${RANGE_BATCHES:-40} > "$d/range_$size.log" 2>&1 &
+          pids+=($!)
+        done
+      done
+      wait_all "${pids[@]}" || echo "an embedding range failed (representations/*/range_*.log)"
       # Each job gets MEM_FRACTION of the GPU when it is set (so that "agents+study" fits),
       # else run_sweep's 0.9 / STUDY_PARALLEL.
       ${MEM_FRACTION:+env XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION} \

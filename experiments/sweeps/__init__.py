@@ -46,9 +46,17 @@ class Run:
   def tag(self) -> Dict[str, Optional[str]]:
     return dict(self.tags)
 
+  @property
+  def aux_from_representation(self) -> bool:
+    """Whether the run's auxiliary tasks are generated from its representation."""
+    return bool(self.representation) and "--aux_tasks=%s" % self.representation in self.flags
+
   def representation_dir(self, representation_root: str) -> str:
-    """<root>/<name> (one model) or <root>/<name>_<size> (per-size models); '' if untrained."""
-    if self.representation not in TRAINED:
+    """<root>/<name> (one model) or <root>/<name>_<size> (per-size models): the checkpoint of a
+    trained model, and the embedding ranges (range_<size>.json, experiments/embedding_range.py)
+    that generated tasks need; '' for runs that need neither (untrained model as inputs)."""
+    if not self.representation or (self.representation not in TRAINED
+                                   and not self.aux_from_representation):
       return ""
     sub = self.representation
     if self.representation in PER_SIZE_MODEL:
@@ -149,7 +157,7 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
 
   Checks representation names and sizes against repmatters.representations (what
   experiments/train_agent.py hands them to), and with `check_files` that trained
-  representations have a checkpoint directory.
+  representations have a checkpoint directory and generated tasks their embedding range.
   """
   from repmatters import representations  # pylint: disable=g-import-not-at-top
   values = {}
@@ -175,7 +183,13 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
       problems.append("--representation_size=%d: %s" % (size, e))
   if check_files and representation_root:
     rep_dir = run.representation_dir(representation_root)
-    if rep_dir and not os.path.isdir(rep_dir):
+    if rep_dir and run.representation in TRAINED and not os.path.isdir(rep_dir):
       problems.append("no representation checkpoint at %s (experiments/train_representation.py "
                       "--model=%s --workdir=%s)" % (rep_dir, run.representation, rep_dir))
+    elif rep_dir and run.aux_from_representation:
+      size = representations.size_name(int(values.get("representation_size", "0")))
+      if not os.path.exists(os.path.join(rep_dir, representations.ranges.RANGE_FILE % size)):
+        problems.append("no embedding range for %s tasks at %s (experiments/embedding_range.py "
+                        "--model=%s --size=%s --representation_dir=%s --dataset_dir=...)"
+                        % (size, rep_dir, run.representation, size, rep_dir))
   return problems

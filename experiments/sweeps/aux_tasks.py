@@ -10,7 +10,7 @@ from . import REPRESENTATIONS, SIZE_DIMS, TASKS, Budget, Layout, Sweep, make_run
 
 # Default budget: train_agent's own defaults (10M env steps, 256 envs), not the paper's.
 BUDGET = Budget(env_steps=10_000_000, num_envs=256)
-# train_agent --aux_tasks value for "main task only" (see check_run: not accepted yet).
+# train_agent --aux_tasks value for "main task only" (the sparse final task alone).
 NO_AUX_TASKS = "none"
 
 

@@ -54,6 +54,11 @@ def test_representation_dirs_match_the_library():
   assert runs["lift-monet-small"].representation_dir("R") == "R/monet"
   assert runs["lift-beta_vae_entangled-small"].representation_dir("R") == "R/beta_vae_entangled_small"
   assert runs["lift-colour_segmentation-full"].representation_dir("R") == ""
+  # Tasks generated from an untrained model still need its embedding range on the dataset.
+  aux = {r.name: r for r in sweeps.registry()["aux_tasks"].runs}
+  assert aux["lift-colour_segmentation-small"].representation_dir("R") == "R/colour_segmentation"
+  assert aux["lift-random_projection-medium"].representation_dir("R") == "R/random_projection_medium"
+  assert aux["lift-none"].representation_dir("R") == ""
   assert runs["lift-state"].representation_dir("R") == ""
 
 
@@ -88,3 +93,13 @@ def test_aux_and_scheduling_runs_are_runnable():
   for name in ("aux_tasks", "scheduling"):
     for run in sweeps.registry()[name].runs:
       assert sweeps.check_run(run) == [], run.name
+
+
+def test_generated_tasks_need_their_embedding_range(tmp_path):
+  """An aux-task run is runnable only once embedding_range.py wrote the range it reads."""
+  run = sweeps.resolve("aux_tasks:lift:small:colour_segmentation")[1][0]
+  problems = sweeps.check_run(run, str(tmp_path), check_files=True)
+  assert len(problems) == 1 and "no embedding range for small tasks" in problems[0]
+  (tmp_path / "colour_segmentation").mkdir()
+  (tmp_path / "colour_segmentation" / "range_small.json").write_text("{}")
+  assert sweeps.check_run(run, str(tmp_path), check_files=True) == []

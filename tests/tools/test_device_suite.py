@@ -102,3 +102,11 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   assert os.readlink(links / "monet") == "../rep_monet"
   assert not (links / "transporter").exists()
   assert "run_sweep.py" in (tmp_path / "calls.log").read_text()
+  # The untrained models' embedding ranges (generated tasks need them): one colour
+  # segmentation dir, a random projection dir per size.
+  calls = (tmp_path / "calls.log").read_text().splitlines()
+  ranges = sorted(c.split("--representation_dir=")[1].split()[0] + ":" + c.split("--size=")[1].split()[0]
+                  for c in calls if "embedding_range.py" in c)
+  assert ranges == ["%s/representations/%s:%s" % (runs, d, s) for d, s in (
+      ("colour_segmentation", "medium"), ("colour_segmentation", "small"),
+      ("random_projection_medium", "medium"), ("random_projection_small", "small"))]
