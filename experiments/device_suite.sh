@@ -137,7 +137,8 @@ run_stage() {
             --num_frames=${REP_EVAL_FRAMES:-2048} > "$RUNS/${w}_eval.log" 2>&1
           # Small / Medium ranges of the one shared model; a per-size model has only its own.
           case $model in beta_vae_disentangled|monet|transporter) sizes=${RANGE_SIZES:-small medium} ;;
-                         *) sizes=${REP_SIZE:-full} ;; esac
+                         *) sizes=$(echo "$item" | sed -n 's/.*[:,]size=\([a-z]*\).*/\1/p')
+                            sizes=${sizes:-${REP_SIZE:-full}} ;; esac
           for size in $sizes; do
             XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout 120 \
               python3 experiments/embedding_range.py --model=$model --size=$size \
@@ -171,6 +172,10 @@ run_stage() {
       done
       [ -d "$RUNS/rep_beta_vae_entangled" ] && \
         ln -sfn ../rep_beta_vae_entangled "$RUNS/representations/beta_vae_entangled_${REP_SIZE:-full}"
+      for size in small medium full; do   # per-size models: REP_MODELS="beta_vae_entangled:size=small"
+        [ -d "$RUNS/rep_beta_vae_entangled_size$size" ] && \
+          ln -sfn "../rep_beta_vae_entangled_size$size" "$RUNS/representations/beta_vae_entangled_$size"
+      done
       # Tasks generated from the untrained models need their embedding range on the dataset
       # (sweeps.Run.representation_dir): colour segmentation is one model, random projection
       # one per size.

@@ -68,12 +68,15 @@ def test_rep_model_items_carry_their_own_flags_and_workdirs(tmp_path):
   fake.chmod(0o755)
   runs = tmp_path / "runs_dev"
   proc = _suite(tmp_path, runs, tmp_path / "out", "reps",
-                REP_MODELS="transporter beta_vae_disentangled:beta=4", REP_S="1",
+                REP_MODELS="transporter beta_vae_disentangled:beta=4 beta_vae_entangled:size=small",
+                REP_S="1",
                 PATH="%s:%s" % (bindir, os.environ["PATH"]))
   assert proc.returncode == 0, proc.stdout + proc.stderr
   calls = log.read_text().splitlines()
   train = [c for c in calls if "train_representation.py" in c]
-  assert len(train) == 2
+  assert len(train) == 3
+  small = [c for c in calls if "embedding_range.py" in c and "_sizesmall" in c]
+  assert len(small) == 1 and "--size=small" in small[0]   # a per-size model: its own size only
   beta = [c for c in train if "--model=beta_vae_disentangled" in c][0]
   assert "--beta=4" in beta and "--workdir=%s/rep_beta_vae_disentangled_beta4" % runs in beta
   tp = [c for c in train if "--model=transporter" in c][0]
@@ -91,7 +94,8 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   (bindir / "python3").write_text("#!/bin/bash\necho \"$*\" >> %s\n" % (tmp_path / "calls.log"))
   (bindir / "python3").chmod(0o755)
   runs = tmp_path / "runs_dev"
-  for w in ("rep_monet", "rep_beta_vae_disentangled", "rep_beta_vae_disentangled_beta4"):
+  for w in ("rep_monet", "rep_beta_vae_disentangled", "rep_beta_vae_disentangled_beta4",
+            "rep_beta_vae_entangled_sizesmall"):
     (runs / w).mkdir(parents=True)
   proc = _suite(tmp_path, runs, tmp_path / "out", "study",
                 LINK_beta_vae_disentangled="rep_beta_vae_disentangled_beta4",
@@ -101,6 +105,7 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   assert os.readlink(links / "beta_vae_disentangled") == "../rep_beta_vae_disentangled_beta4"
   assert os.readlink(links / "monet") == "../rep_monet"
   assert not (links / "transporter").exists()
+  assert os.readlink(links / "beta_vae_entangled_small") == "../rep_beta_vae_entangled_sizesmall"
   assert "run_sweep.py" in (tmp_path / "calls.log").read_text()
   # The untrained models' embedding ranges (generated tasks need them): one colour
   # segmentation dir, a random projection dir per size.
