@@ -134,7 +134,7 @@ run_stage() {
         model=${item%%:*}; w=$(rep_workdir "$item")
         ( XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout ${REP_EVAL_TIMEOUT:-240} \
             python3 experiments/evaluate_representation.py --workdir="$RUNS/$w" \
-            --num_frames=${REP_EVAL_FRAMES:-2048} > "$RUNS/${w}_eval.log" 2>&1
+            --num_frames=${REP_EVAL_FRAMES:-2048} ${REP_EVAL_FLAGS:-} > "$RUNS/${w}_eval.log" 2>&1
           # Small / Medium ranges of the one shared model; a per-size model has only its own.
           case $model in beta_vae_disentangled|monet|transporter) sizes=${RANGE_SIZES:-small medium} ;;
                          *) sizes=$(echo "$item" | sed -n 's/.*[:,]size=\([a-z]*\).*/\1/p')

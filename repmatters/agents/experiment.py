@@ -60,6 +60,15 @@ def needs_cameras(spec: Spec) -> bool:
   return spec.inputs != "state" or spec.aux_tasks not in ("handcrafted", "none")
 
 
+def default_cameras(spec: Spec) -> Tuple[str, ...]:
+  """Cameras rendered when the spec names none: the pixel agent sees three; a representation
+  (inputs or generated tasks) embeds the first camera only (load_representation's camera 0,
+  the front_left camera the representations are trained on), so only that one is rendered."""
+  if spec.inputs == "pixels":
+    return ("front_left", "front_right", "back_left")
+  return ("front_left",)
+
+
 def make_env(spec: Spec, with_cameras: Optional[bool] = None):
   """The single env of the spec ('point_mass' or a repmatters.sim domain)."""
   with_cameras = needs_cameras(spec) if with_cameras is None else with_cameras
@@ -75,10 +84,7 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
     raise RuntimeError("repmatters.sim.make_env is not available yet (%s)" % e) from e
   kwargs = {}
   if with_cameras:
-    if spec.cameras:
-      kwargs["cameras"] = tuple(spec.cameras)
-    else:
-      kwargs["cameras"] = ("front_left", "front_right", "back_left")
+    kwargs["cameras"] = tuple(spec.cameras) or default_cameras(spec)
     kwargs["image_size"] = spec.image_size
   if spec.episode_length:
     kwargs["episode_length"] = spec.episode_length

@@ -84,3 +84,12 @@ def test_aux_tasks_none_keeps_only_the_sparse_main_task():
   assert inputs.task_names == ("reach",) and inputs.main_task == 0
   state = env.reset(jax.random.PRNGKey(0)).replace(rewards=jnp.array([0.3, 0.6, 1.0]))
   np.testing.assert_allclose(np.asarray(inputs.task_rewards(state)), [1.0])
+
+
+def test_only_the_embedded_camera_is_rendered_for_representations():
+  """Pixels see three cameras; a representation (inputs or generated tasks) embeds camera 0."""
+  assert experiment.default_cameras(experiment.Spec(inputs="pixels")) == (
+      "front_left", "front_right", "back_left")
+  assert experiment.default_cameras(experiment.Spec(inputs="monet")) == ("front_left",)
+  assert experiment.default_cameras(experiment.Spec(aux_tasks="colour_segmentation")) == (
+      "front_left",)
