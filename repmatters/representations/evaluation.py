@@ -58,7 +58,7 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0,
   of them get the suffix '_independent'.
   """
   codes, factors, mse, ari, dists, visible = [], [], [], [], [], []
-  centroid_dists, centroid_visible = [], []
+  centroid_dists, centroid_visible, reference_dists = [], [], []
   rng = jax.random.PRNGKey(0)
   for b in _batches(single, num_frames):
     codes.append(np.asarray(rep.encode_full(params, b["images"])))
@@ -79,6 +79,10 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0,
         centres, seen = metrics.mask_centroids(np.asarray(b["segmentation"]), labels)
         centroid_dists.append(metrics.keypoint_distances(kp * scale, centres * scale))
         centroid_visible.append(seen)
+        # Reference: the visible pixels' centroid itself as the keypoint (how far perspective
+        # and occlusion put a cube's image from its projected centre).
+        reference_dists.append(np.linalg.norm(
+            (centres - np.asarray(b["object_centres"])) * scale, axis=-1))
   if rep.paired:
     for b in _batches(pairs, num_frames // 4):
       out = jax.device_get(rep.outputs(params, train.device_batch(b), rng))
@@ -110,6 +114,12 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0,
       for k, val in extra.items():
         if k != "threshold_px":
           result["keypoints"][k if "_centroid" in k else "centroid_" + k] = val
+      reference = metrics.keypoint_summary(np.concatenate(reference_dists),
+                                           np.concatenate(centroid_visible), threshold,
+                                           object_names)
+      for k, val in reference.items():
+        if k != "threshold_px":
+          result["keypoints"]["reference_centroid_" + k] = val
   result.update(_disentanglement(rep, codes, factors, raw_factors))
   if independent is not None:
     ind_codes, ind_raw = [], []

@@ -22,6 +22,10 @@ def test_transporter_keypoints_to_centres_and_mask_centroids():
     # Squares drawn whole (those on top): centroid and centre coincide, so the two distances
     # differ at most by the shift occlusion causes (under one square width).
     assert abs(kp[f"{name}_centroid_mean_px"] - kp[f"{name}_mean_px"]) < single.square
-  assert set(kp) >= {"min_within", "centroid_min_within", "mean_px", "centroid_mean_px"}
+    # Reference: the visible centroid itself against the centre, at most the occlusion shift.
+    assert 0.0 <= kp[f"reference_centroid_{name}_within"] <= 1.0
+    assert kp[f"reference_centroid_{name}_mean_px"] < single.square / 2
+  assert set(kp) >= {"min_within", "centroid_min_within", "mean_px", "centroid_mean_px",
+                     "reference_centroid_min_within"}
   assert "centroid_threshold_px" not in kp
   assert set(evaluation.scalars(result)) >= {"keypoints/green_centroid_within"}
