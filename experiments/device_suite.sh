@@ -205,19 +205,24 @@ run_stage() {
         --out="$RUNS/suite_figures/$(echo ${STUDY:-scheduling:lift} | tr : _)" 2>&1 | tail -3 ;;
     unpack)
       # Checkpoints a previous visit packed ($OUT/ckpts.tar.gz.part*), carried back as
-      # $CKPT_PARTS_DIR (default runs/carry, git-ignored): restored under $RUNS to resume.
-      local parts=${CKPT_PARTS_DIR:-runs/carry}
-      local ckpts=0; compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && ckpts=1
-      if [ $ckpts = 0 ] && [ ! -f "$parts/cache.tar.gz" ]; then
-        echo "no $parts/ckpts.tar.gz.part* or $parts/cache.tar.gz to restore" >&2; return 1
-      fi
-      if [ $ckpts = 1 ]; then
-        cat "$parts"/ckpts.tar.gz.part* | tar xz -C "$RUNS" && echo "restored:" && ls "$RUNS"
-      fi
-      if [ -f "$parts/cache.tar.gz" ]; then
-        tar xzf "$parts/cache.tar.gz" -C "$RUNS" && echo "compile caches restored:" \
-          && du -sh "$RUNS"/cache/* 2>/dev/null
-      fi ;;
+      # $CKPT_PARTS_DIR (default runs/carry, git-ignored; several dirs separated by spaces):
+      # restored under $RUNS to resume.
+      local parts found=0
+      for parts in ${CKPT_PARTS_DIR:-runs/carry}; do
+        local ckpts=0; compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && ckpts=1
+        if [ $ckpts = 0 ] && [ ! -f "$parts/cache.tar.gz" ]; then
+          echo "no $parts/ckpts.tar.gz.part* or $parts/cache.tar.gz to restore" >&2; continue
+        fi
+        found=1
+        if [ $ckpts = 1 ]; then
+          cat "$parts"/ckpts.tar.gz.part* | tar xz -C "$RUNS" && echo "restored from $parts:" && ls "$RUNS"
+        fi
+        if [ -f "$parts/cache.tar.gz" ]; then
+          tar xzf "$parts/cache.tar.gz" -C "$RUNS" && echo "compile caches restored:" \
+            && du -sh "$RUNS"/cache/* 2>/dev/null
+        fi
+      done
+      [ $found = 1 ] ;;
     pack)
       (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
          -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list

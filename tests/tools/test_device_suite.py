@@ -115,3 +115,23 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   assert ranges == ["%s/representations/%s:%s" % (runs, d, s) for d, s in (
       ("colour_segmentation", "medium"), ("colour_segmentation", "small"),
       ("random_projection_medium", "medium"), ("random_projection_small", "small"))]
+
+
+def test_unpack_restores_several_carried_dirs(tmp_path):
+  """CKPT_PARTS_DIR="a b": the checkpoints of both earlier visits are restored."""
+  import io  # pylint: disable=import-outside-toplevel
+  for carry, member in (("runs/carry_a", "rep_monet/checkpoints/7/state"),
+                        ("runs/carry_b", "agent_lift/checkpoints/9/state")):
+    (tmp_path / carry).mkdir(parents=True)
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+      info = tarfile.TarInfo(member)
+      info.size = 5
+      tar.addfile(info, io.BytesIO(b"bytes"))
+    (tmp_path / carry / "ckpts.tar.gz.partaa").write_bytes(buf.getvalue())
+  runs = tmp_path / "visit"
+  proc = _suite(tmp_path, runs, tmp_path / "out", "unpack",
+                CKPT_PARTS_DIR="runs/carry_a runs/carry_b")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert (runs / "rep_monet/checkpoints/7/state").read_text() == "bytes"
+  assert (runs / "agent_lift/checkpoints/9/state").read_text() == "bytes"
