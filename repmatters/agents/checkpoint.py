@@ -137,6 +137,13 @@ class Checkpointer:
   def latest_step(self) -> Optional[int]:
     return self.manager.latest_step()
 
+  def _existing_step(self, step: Optional[int]) -> int:
+    """`step`, or the newest one when None; FileNotFoundError when there is no checkpoint."""
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    return step
+
   def save(self, step: int, state, meta: Dict[str, Any]) -> None:
     stored = state if self.save_replay else _strip_replay(state)
     items = {"state": ocp.args.StandardSave(_to_saveable(stored)),
@@ -150,9 +157,7 @@ class Checkpointer:
 
   def restore(self, like_state, step: Optional[int] = None) -> Tuple[Any, Dict[str, Any]]:
     """like_state: a TrainState or its abstract (eval_shape) version with the same structure."""
-    step = self.latest_step() if step is None else step
-    if step is None:
-      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    step = self._existing_step(step)
     target = like_state if self.save_replay else _strip_replay(like_state)
     restored = self.manager.restore(
         step,
@@ -168,9 +173,7 @@ class Checkpointer:
 
   def restore_policy(self, like_policy: Dict[str, Any],
                      step: Optional[int] = None) -> Tuple[Dict[str, Any], Dict[str, Any]]:
-    step = self.latest_step() if step is None else step
-    if step is None:
-      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    step = self._existing_step(step)
     restored = self.manager.restore(
         step,
         args=ocp.args.Composite(
@@ -182,9 +185,7 @@ class Checkpointer:
     """An item as stored (nested dicts of arrays on this host's default device), whatever
     machine or physics backend saved it: no target structure is needed, so a GPU run's
     checkpoint (MuJoCo Warp env state included) can be inspected on a CPU."""
-    step = self.latest_step() if step is None else step
-    if step is None:
-      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    step = self._existing_step(step)
     path = os.path.join(self.directory, str(step), item)
     with ocp.Checkpointer(ocp.StandardCheckpointHandler()) as reader:
       metadata = reader.metadata(path)
@@ -195,9 +196,7 @@ class Checkpointer:
   def restore_scheduler(self, step: Optional[int] = None) -> Dict[str, Any]:
     """The scheduler state of a checkpoint as stored (dict of arrays): from its small
     'scheduler' item, or (checkpoints written before that item existed) from the whole state."""
-    step = self.latest_step() if step is None else step
-    if step is None:
-      raise FileNotFoundError("no checkpoint under %s" % self.directory)
+    step = self._existing_step(step)
     if os.path.isdir(os.path.join(self.directory, str(step), "scheduler")):
       return self.restore_raw("scheduler", step)
     return self.restore_raw("state", step)["scheduler"]
