@@ -166,6 +166,7 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
     values[key] = value
   problems = []
   uses_rep = False
+  size_name = None  # of --representation_size, when the run uses a representation and it is valid
   for key in ("inputs", "aux_tasks"):
     value = values.get(key, "")
     if value in ("", "state", "pixels", "handcrafted", "none"):
@@ -178,7 +179,7 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
   if uses_rep:
     size = int(values.get("representation_size", "0"))
     try:
-      representations.size_name(size)
+      size_name = representations.size_name(size)
     except ValueError as e:
       problems.append("--representation_size=%d: %s" % (size, e))
   if check_files and representation_root:
@@ -186,10 +187,9 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
     if rep_dir and run.representation in TRAINED and not os.path.isdir(rep_dir):
       problems.append("no representation checkpoint at %s (experiments/train_representation.py "
                       "--model=%s --workdir=%s)" % (rep_dir, run.representation, rep_dir))
-    elif rep_dir and run.aux_from_representation:
-      size = representations.size_name(int(values.get("representation_size", "0")))
-      if not os.path.exists(os.path.join(rep_dir, representations.ranges.RANGE_FILE % size)):
+    elif rep_dir and run.aux_from_representation and size_name is not None:
+      if not os.path.exists(os.path.join(rep_dir, representations.ranges.RANGE_FILE % size_name)):
         problems.append("no embedding range for %s tasks at %s (experiments/embedding_range.py "
                         "--model=%s --size=%s --representation_dir=%s --dataset_dir=...)"
-                        % (size, rep_dir, run.representation, size, rep_dir))
+                        % (size_name, rep_dir, run.representation, size_name, rep_dir))
   return problems
