@@ -88,7 +88,8 @@ run_stage() {
       # MEM_FRACTION=0.75 ran out of memory, H100, session 5), and an earlier visit's results
       # are removed first so that a failed evaluation cannot print them as this visit's.
       local eval_mem=${EVAL_MEM_FRACTION:-$(awk -v m="${MEM_FRACTION:-0.75}" 'BEGIN { print (m > 0.3) ? 0.3 : m }')}
-      local evals="eval_final:greedy eval_final_sampled:--sample_actions eval_final_scheduled:--scheduled"
+      # AGENT_EVALS="" skips them (a call whose run the next call on the same machine resumes).
+      local evals=${AGENT_EVALS-"eval_final:greedy eval_final_sampled:--sample_actions eval_final_scheduled:--scheduled"}
       for task in ${TASKS:-lift}; do
         for e in $evals; do
           rm -f "$RUNS/agent_$task/${e%%:*}.json"
