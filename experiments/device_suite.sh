@@ -8,7 +8,9 @@
 #                         $REP_S seconds (held-out bar metrics every $REP_EVAL_EVERY_S s into
 #                         evals.csv), then (at once) evaluate_representation.py and
 #                         embedding_range.py;
-#   study                 a slice of the paper's studies through run_sweep.py (see the stage)
+#   study                 a slice of the paper's studies through run_sweep.py (see the stage;
+#                         STUDY_POPULATION=1 trains each run's seeds as one vmapped program)
+#   popbench              benchmark_agent.py: training throughput of populations $POP_SIZES
 #   unpack                restores checkpoints (and compile caches) of an earlier visit's pack
 #                         (carried as runs/carry/)
 #   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz,
@@ -109,6 +111,12 @@ run_stage() {
           else echo "no $e.json: the evaluation failed (agent_${task}_$e.log)"; fi
         done
       done ;;
+    popbench)
+      # Training throughput alone and as populations (train_agent --num_seeds): $POP_SIZES.
+      XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout ${POP_TIMEOUT:-400} \
+        python3 experiments/benchmark_agent.py --task=${POP_TASK:-lift} --num_seeds=${POP_SIZES:-1,4} \
+        --chunks=${POP_CHUNKS:-2} --override=updates_per_iteration=${UPDATES:-32} \
+        --json_out="$OUT/bench_agent.jsonl" ${POP_FLAGS:-} 2>&1 | grep -v -E "^Module|took .* ms" | tail -8 ;;
     dataset)
       timeout ${DS_TIMEOUT:-200} python3 experiments/generate_dataset.py --out_dir="$RUNS/dataset" \
         --num_episodes=${DS_EPISODES:-300} --num_envs=${DS_ENVS:-300} --preview_frames=0 \
@@ -200,7 +208,7 @@ run_stage() {
         --seeds=${STUDY_SEEDS:-1} --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
         --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
         --extra_flag=--stop_after_s=${STUDY_RUN_S:-400} --extra_flag=--save_replay=false \
-        --extra_flag=--progress=false > "$RUNS/study.log" 2>&1
+        --extra_flag=--progress=false ${STUDY_POPULATION:+--population} > "$RUNS/study.log" 2>&1
       echo "run_sweep rc=$?"; tail -20 "$RUNS/study.log"
       python3 experiments/plot.py --root="$RUNS/sweeps" --sweep=${STUDY:-scheduling:lift} \
         --out="$RUNS/suite_figures/$(echo ${STUDY:-scheduling:lift} | tr : _)" 2>&1 | tail -3 ;;

@@ -4,7 +4,9 @@
   python experiments/run_sweep.py --sweep=scheduling:lift --seeds=2 --parallel=4
   python experiments/run_sweep.py --list
 
-Each (run, seed) trains in its own subprocess in <root>/<sweep>/<run>/seed_<k>. A finished run
+Each (run, seed) trains in its own subprocess in <root>/<sweep>/<run>/seed_<k> (with
+--population, all seeds of a run train in one subprocess as one vmapped program, each still
+writing its own seed_<k> workdir). A finished run
 gets a DONE file (JSON: flags, budget, final summary) and is skipped later unless the budget
 grew; an interrupted one resumes from its checkpoint (train_agent resumes on the same workdir).
 Failures go to <root>/<sweep>/failed.json and the sweep goes on unless --stop_on_error.
@@ -76,8 +78,11 @@ def is_done(workdir: str, budget: sweeps.Budget) -> bool:
   return bool(done) and done.get("summary", {}).get("env_steps", 0) >= budget.env_steps
 
 
-def job_key(run, seed: int) -> str:
-  return "%s/seed_%d" % (run.name, seed)
+def job_key(run, seeds: Sequence[int]) -> str:
+  """'run/seed_k' (one seed), 'run/seeds_0-2' (a population job's seeds)."""
+  if len(seeds) == 1:
+    return "%s/seed_%d" % (run.name, seeds[0])
+  return "%s/seeds_%d-%d" % (run.name, seeds[0], seeds[-1])
 
 
 def job_environment(parallel: int) -> Optional[Dict[str, str]]:
@@ -99,11 +104,14 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
               extra_flags: Sequence[str] = (), dry_run: bool = False,
               stop_on_error: bool = False,
               launcher: Callable[..., subprocess.CompletedProcess] = launch,
-              out=print, parallel: int = 1) -> Dict[str, List[str]]:
-  """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}.
+              out=print, parallel: int = 1, population: bool = False) -> Dict[str, List[str]]:
+  """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}
+  (lists of 'run/seed_k').
 
   parallel: jobs at once (threads, each waiting on its own train_agent subprocess); they share
   the machine's accelerator (on a GPU, CUDA MPS lets their kernels overlap).
+  population: one job per run trains all its seeds as one vmapped program
+  (train_agent --num_seeds), each seed still in its own workdir.
   """
   if parallel < 1:
     raise ValueError("parallel must be >= 1, got %d" % parallel)
@@ -113,13 +121,17 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
                          num_envs=num_envs or budget.num_envs)
   sweep_dir = os.path.join(root, sweep.name)
   failed_path = os.path.join(sweep_dir, FAILED_FILE)
-  jobs = [(run, seed) for run in runs for seed in range(seeds)]
+  if population:
+    jobs = [(run, tuple(range(seeds))) for run in runs]
+  else:
+    jobs = [(run, (seed,)) for run in runs for seed in range(seeds)]
   result = {"done": [], "skipped": [], "failed": [], "incomplete": []}
   lock = threading.Lock()
   stop = threading.Event()
   env = job_environment(parallel)
-  out("sweep %s: %d runs x %d seeds = %d jobs, %d env steps x %d envs each%s" %
-      (spec, len(runs), seeds, len(jobs), budget.env_steps, budget.num_envs,
+  out("sweep %s: %d runs x %d seeds = %d jobs%s, %d env steps x %d envs each%s" %
+      (spec, len(runs), seeds, len(jobs), " (a population of the seeds per run)"
+       if population else "", budget.env_steps, budget.num_envs,
        ", %d at once" % parallel if parallel > 1 else ""))
 
   def record_failure(key: str, error: Dict) -> None:
@@ -135,19 +147,30 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       if failed.pop(key, None) is not None:
         write_json(failed_path, failed)
 
-  def one_job(k: int, run, seed: int) -> Optional[str]:
-    """Runs or skips one job; returns its result category (None: dry run or cancelled)."""
-    key = job_key(run, seed)
-    workdir = os.path.join(sweep_dir, run.name, "seed_%d" % seed)
-    argv = run.train_flags(seed, budget, workdir, representation_root)
+  def one_job(k: int, run, seeds: Sequence[int]) -> Optional[str]:
+    """Runs or skips one job (a seed, or with `population` all seeds of a run in one
+    train_agent); returns its result category (None: dry run or cancelled)."""
+    key = job_key(run, seeds)
+    workdirs = [os.path.join(sweep_dir, run.name, "seed_%d" % seed) for seed in seeds]
+    if population:
+      argv = run.train_flags(seeds[0], budget, os.path.join(sweep_dir, run.name, "seed_{seed}"),
+                             representation_root) + ["--num_seeds=%d" % len(seeds)]
+    else:
+      argv = run.train_flags(seeds[0], budget, workdirs[0], representation_root)
     argv += ["--progress=false"] + list(extra_flags)
     head = "[%d/%d] %s" % (k, len(jobs), key)
     if stop.is_set():
       return None
-    if is_done(workdir, budget):
+    done = [is_done(w, budget) for w in workdirs]
+    if all(done):
       out("%s: done, skipped" % head)
       return "skipped"
     problems = sweeps.check_run(run, representation_root, check_files=not dry_run)
+    if any(done):
+      problems.append("seeds %s are done and %s are not: a population job trains its seeds "
+                      "together; finish them without --population"
+                      % ([s for s, d in zip(seeds, done) if d],
+                         [s for s, d in zip(seeds, done) if not d]))
     if dry_run:
       out("%s: %s %s%s" % (head, TRAIN_AGENT, " ".join(argv),
                            "".join("\n    cannot run: " + p for p in problems)))
@@ -156,18 +179,27 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     if problems:
       error = {"reason": "cannot run: " + "; ".join(problems)}
     else:
-      resuming = os.path.exists(os.path.join(workdir, "checkpoints"))
+      resuming = os.path.exists(os.path.join(workdirs[0], "checkpoints"))
       out("%s: %s" % (head, "resuming" if resuming else "starting"))
-      os.makedirs(workdir, exist_ok=True)
-      log_path = os.path.join(workdir, LOG_FILE)
+      for w in workdirs:
+        os.makedirs(w, exist_ok=True)
+      log_path = os.path.join(workdirs[0] if len(workdirs) == 1 else
+                              os.path.join(sweep_dir, run.name), LOG_FILE)
       proc = launcher(argv, log_path, env)
       summary = last_summary(proc.stdout) if proc.returncode == 0 else None
-      if proc.returncode == 0 and summary and summary.get("env_steps", 0) >= budget.env_steps:
-        write_json(os.path.join(workdir, DONE_FILE),
-                   {"flags": argv, "budget": budget.__dict__, "summary": summary,
-                    "wall_clock_s_this_call": time.time() - start})
+      members = None
+      if summary is not None:
+        members = ([summary] if not population else
+                   [summary.get("members", {}).get(w) for w in workdirs])
+      if (proc.returncode == 0 and members and all(members) and
+          all(m.get("env_steps", 0) >= budget.env_steps for m in members)):
+        for w, m in zip(workdirs, members):
+          write_json(os.path.join(w, DONE_FILE),
+                     {"flags": argv, "budget": budget.__dict__, "summary": m,
+                      "wall_clock_s_this_call": time.time() - start})
         clear_failure(key)
-        out("%s: done in %.0f s (%s)" % (head, time.time() - start, _brief(summary)))
+        out("%s: done in %.0f s (%s)" % (head, time.time() - start,
+                                         "; ".join(_brief(m) for m in members)))
         return "done"
       if proc.returncode == 0:
         out("%s: stopped early at %s env steps (resumes next time)" %
@@ -175,27 +207,28 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
         return "incomplete"
       error = {"reason": "train_agent exit code %d" % proc.returncode,
                "stderr_tail": proc.stderr[-2000:]}
-    error.update({"workdir": workdir, "flags": argv, "time": time.strftime("%Y-%m-%d %H:%M:%S")})
+    error.update({"workdirs": workdirs, "flags": argv,
+                  "time": time.strftime("%Y-%m-%d %H:%M:%S")})
     record_failure(key, error)
     out("%s: FAILED (%s), see %s" % (head, error["reason"].splitlines()[0][:200], failed_path))
     if stop_on_error:
       stop.set()
     return "failed"
 
-  keys = [job_key(run, seed) for run, seed in jobs]
   if parallel == 1:
     outcomes = []
-    for k, (run, seed) in enumerate(jobs, 1):
-      outcomes.append(one_job(k, run, seed))
+    for k, (run, job_seeds) in enumerate(jobs, 1):
+      outcomes.append(one_job(k, run, job_seeds))
       if stop.is_set():
         break
   else:
     with concurrent.futures.ThreadPoolExecutor(max_workers=parallel) as pool:
-      futures = [pool.submit(one_job, k, run, seed) for k, (run, seed) in enumerate(jobs, 1)]
+      futures = [pool.submit(one_job, k, run, job_seeds)
+                 for k, (run, job_seeds) in enumerate(jobs, 1)]
       outcomes = [f.result() for f in futures]
-  for key, outcome in zip(keys, outcomes):
+  for (run, job_seeds), outcome in zip(jobs, outcomes):
     if outcome is not None:
-      result[outcome].append(key)
+      result[outcome] += [job_key(run, (seed,)) for seed in job_seeds]
   out("sweep %s: %d done, %d skipped, %d incomplete, %d failed" %
       (spec, len(result["done"]), len(result["skipped"]), len(result["incomplete"]),
        len(result["failed"])))
@@ -230,7 +263,8 @@ def main(argv):
     raise app.UsageError(str(e)) from e
   result = run_sweep(FLAGS.sweep, FLAGS.seeds, FLAGS.root, FLAGS.budget_env_steps,
                      FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
-                     FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel)
+                     FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel,
+                     population=FLAGS.population)
   return 1 if result["failed"] else 0
 
 
@@ -248,6 +282,8 @@ def define_flags() -> None:
   flags.DEFINE_bool("dry_run", False, "print the commands, run nothing")
   flags.DEFINE_bool("list", False, "list sweeps, slices and runs")
   flags.DEFINE_bool("stop_on_error", False, "stop at the first failed run")
+  flags.DEFINE_bool("population", False, "train the seeds of each run together as one "
+                    "vmapped program (train_agent --num_seeds), one job per run")
   flags.DEFINE_integer("parallel", 1, "jobs at once on this machine (they share its GPU; each "
                        "gets 0.9/N of its memory unless XLA_PYTHON_CLIENT_MEM_FRACTION is set)")
 

@@ -8,7 +8,10 @@ env steps and wall-clock), orbax checkpoints (<workdir>/checkpoints) and experim
 Rerunning with the same workdir resumes from the newest checkpoint. `--override name=value`
 sets any field of repmatters.agents.config.Config (e.g. --override=batch_size=256).
 `--num_devices=N` shards envs, replay and learner batch over N local devices (default: all; 1 is
-the single-device program); num_envs and batch_size must be multiples of N. In a multi-host job
+the single-device program); num_envs and batch_size must be multiples of N. `--num_seeds=P`
+trains seeds --seed .. --seed+P-1 as one vmapped program on one device
+(repmatters.agents.population: the P seeds share every kernel launch), each seed logging and
+checkpointing in its own workdir (`--workdir=runs/lift_seed{seed}`). In a multi-host job
 (JAX_COORDINATOR_ADDRESS + JAX_NUM_PROCESSES + JAX_PROCESS_ID, or SLURM / Open MPI with several
 tasks) jax.distributed.initialize() runs first and the devices of every host are used.
 """
@@ -49,6 +52,8 @@ flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every 
 flags.DEFINE_bool("save_replay", True, "checkpoint the replay contents (else refill on resume)")
 flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
+flags.DEFINE_integer("num_seeds", 1, "train seeds --seed .. --seed+N-1 together as one vmapped "
+                     "program on one device (--workdir must contain {seed}: one workdir per seed)")
 
 
 def spec_from_flags() -> experiment.Spec:
@@ -61,9 +66,24 @@ def spec_from_flags() -> experiment.Spec:
       overrides=list(FLAGS.override))
 
 
-def workdir_from_flags() -> str:
+def workdir_from_flags(seed_offset: int = 0) -> str:
   return FLAGS.workdir.format(task=FLAGS.task, inputs=FLAGS.inputs, scheduler=FLAGS.scheduler,
-                              seed=FLAGS.seed)
+                              seed=FLAGS.seed + seed_offset)
+
+
+def workdirs_from_flags():
+  """The workdir, or with --num_seeds > 1 one per seed (the {seed} field of --workdir)."""
+  if FLAGS.num_seeds < 1:
+    raise app.UsageError("--num_seeds must be >= 1, got %d" % FLAGS.num_seeds)
+  if FLAGS.num_seeds == 1:
+    return workdir_from_flags()
+  if "{seed}" not in FLAGS.workdir:
+    raise app.UsageError("--num_seeds=%d needs a {seed} field in --workdir (one workdir per "
+                         "seed), got %r" % (FLAGS.num_seeds, FLAGS.workdir))
+  if FLAGS.num_devices > 1:
+    raise app.UsageError("--num_seeds > 1 trains on one device; drop --num_devices=%d"
+                         % FLAGS.num_devices)
+  return [workdir_from_flags(k) for k in range(FLAGS.num_seeds)]
 
 
 def main(argv):
@@ -71,10 +91,11 @@ def main(argv):
   logging.getLogger().setLevel(logging.INFO)
   sharding.maybe_initialize_distributed()
   summary = runner.run_training(
-      spec_from_flags(), workdir_from_flags(), FLAGS.total_env_steps,
+      spec_from_flags(), workdirs_from_flags(), FLAGS.total_env_steps,
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
-      save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices)
+      save_replay=FLAGS.save_replay,
+      num_devices=FLAGS.num_devices if FLAGS.num_seeds == 1 else 1)
   print(json.dumps(summary, indent=1, sort_keys=True))
 
 

@@ -8,11 +8,12 @@ newest policy and runs the jitted greedy evaluation.
 """
 
 import collections
+import dataclasses
 import json
 import logging
 import os
 import time
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import jax
 import jax.numpy as jnp
@@ -20,6 +21,7 @@ import numpy as np
 
 from repmatters.agents import checkpoint as checkpoint_lib
 from repmatters.agents import experiment
+from repmatters.agents import population
 from repmatters.agents import sharding
 from repmatters.agents import train as train_lib
 from repmatters.agents.checkpoint import Checkpointer
@@ -93,105 +95,163 @@ def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, A
     return state, checkpointer.read_meta()
 
 
-def run_training(spec: experiment.Spec, workdir: str, total_env_steps: int,
-                 checkpoint_every_s: float = 300.0, stop_after_s: float = 0.0,
-                 eval_every_chunks: int = 0, progress: bool = True,
+def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
+                 total_env_steps: int, checkpoint_every_s: float = 300.0,
+                 stop_after_s: float = 0.0, eval_every_chunks: int = 0, progress: bool = True,
                  save_replay: bool = True, num_devices: Optional[int] = 1) -> Dict[str, Any]:
   """Trains (resuming if the workdir has a checkpoint); returns the last chunk summary.
 
   num_devices: devices to shard over (None or 0: all); 1 is the plain single-device program.
+  With a list of P > 1 workdirs, seeds spec.seed .. spec.seed + P - 1 train as one population
+  program (population.py, on one device) and member k logs and checkpoints in workdir k as a
+  single run of its seed would, so evaluate.py, the plots and resume read each on its own; the
+  summary then lists every member's under 'members'.
   """
-  os.makedirs(workdir, exist_ok=True)
-  stored = experiment.read_spec(workdir)
-  if stored is not None and stored.to_dict() != spec.to_dict():
-    logging.warning("workdir %s was started with %s; resuming with that spec (ignoring %s)",
-                    workdir, stored.to_dict(), spec.to_dict())
-    spec = stored
-  experiment.write_spec(workdir, spec)
-  config, env, inputs = experiment.build(spec)
-  num_devices = sharding.resolve_num_devices(num_devices)
-  trainer = sharding.make_sharded_train(config, env, inputs, num_devices)
-  checkpointer = Checkpointer(os.path.join(workdir, CHECKPOINT_DIR), save_replay=save_replay)
-  key = jax.random.PRNGKey(spec.seed)
+  workdirs = [workdir] if isinstance(workdir, str) else list(workdir)
+  size = len(workdirs)
+  if size == 0:
+    raise ValueError("run_training needs a workdir")
+  if len(set(workdirs)) != size:
+    raise ValueError("a population's workdirs must differ, got %s" % workdirs)
+  specs = [dataclasses.replace(spec, seed=spec.seed + k) for k in range(size)]
+  for k, w in enumerate(workdirs):
+    os.makedirs(w, exist_ok=True)
+    stored = experiment.read_spec(w)
+    if stored is not None and stored.to_dict() != specs[k].to_dict():
+      if size > 1:
+        raise ValueError("workdir %s was started with %s, not %s: a population's members "
+                         "share one spec but for the seed" % (w, stored.to_dict(),
+                                                              specs[k].to_dict()))
+      logging.warning("workdir %s was started with %s; resuming with that spec (ignoring %s)",
+                      w, stored.to_dict(), specs[k].to_dict())
+      specs[k] = stored
+    experiment.write_spec(w, specs[k])
+  config, env, inputs = experiment.build(specs[0])
+  if size > 1:
+    if num_devices not in (None, 0, 1):
+      raise ValueError("a population (%d workdirs) runs on one device, got num_devices=%d"
+                       % (size, num_devices))
+    num_devices = 1
+    single = train_lib.make_train(config, env, inputs)
+    trainer = population.make_population(single, size)
+    view = population.member
+  else:
+    num_devices = sharding.resolve_num_devices(num_devices)
+    trainer = single = sharding.make_sharded_train(config, env, inputs, num_devices)
+    view = lambda tree, k: tree
+  checkpointers = [Checkpointer(os.path.join(w, CHECKPOINT_DIR), save_replay=save_replay)
+                   for w in workdirs]
+  keys = [jax.random.PRNGKey(s.seed) for s in specs]
+  batch_keys = (lambda ks: ks[0]) if size == 1 else jnp.stack
 
   wall_offset = 0.0
-  if checkpointer.latest_step() is not None:
-    state, meta = _restore(checkpointer, trainer, key)
+  have = [c.latest_step() is not None for c in checkpointers]
+  if any(have):
+    if not all(have):
+      raise ValueError("workdirs %s have checkpoints but %s have none: a population resumes "
+                       "all its members or none" % ([w for w, h in zip(workdirs, have) if h],
+                                                    [w for w, h in zip(workdirs, have) if not h]))
+    restored = [_restore(c, single, key) for c, key in zip(checkpointers, keys)]
+    steps = [int(s.env_steps) for s, _ in restored]
+    if len(set(steps)) > 1:
+      raise ValueError("the members' checkpoints are at different env steps %s (%s)"
+                       % (steps, workdirs))
+    state = restored[0][0] if size == 1 else population.stack([s for s, _ in restored])
     if num_devices > 1:
       state = sharding.shard_state(state, sharding.make_mesh(num_devices))
-    wall_offset = float(meta.get("wall_clock_s", 0.0))
-    logging.info("resumed from %s at %d env steps", workdir, int(state.env_steps))
+    wall_offset = float(restored[0][1].get("wall_clock_s", 0.0))
+    logging.info("resumed from %s at %d env steps", ", ".join(workdirs), steps[0])
   else:
-    state = trainer.init(key)
+    state = trainer.init(batch_keys(keys))
   start_time = time.time()
   elapsed = lambda: wall_offset + time.time() - start_time
+  env_steps = lambda: int(view(state.env_steps, 0))
 
-  log = TrainLogger(workdir, trainer.task_names)
+  logs = [TrainLogger(w, trainer.task_names) for w in workdirs]
   bar = None
   if progress:
     from tqdm import tqdm  # pylint: disable=g-import-not-at-top
-    bar = tqdm(total=total_env_steps, initial=min(int(state.env_steps), total_env_steps),
-               unit="step", unit_scale=True, dynamic_ncols=True)
+    bar = tqdm(total=total_env_steps, initial=min(env_steps(), total_env_steps),
+               unit="step", unit_scale=True, dynamic_ncols=True,
+               desc="%d seeds" % size if size > 1 else None)
   last_save = time.time()
-  summary: Dict[str, Any] = {"env_steps": float(state.env_steps)}
+  summaries: List[Dict[str, Any]] = [{"env_steps": float(env_steps())} for _ in workdirs]
   chunks = 0
+
+  def save():
+    for k, c in enumerate(checkpointers):
+      c.save(env_steps(), view(state, k), _meta(trainer, specs[k], env_steps(), elapsed()))
+
   try:
-    while int(state.env_steps) < total_env_steps:
-      steps_before, updates_before = int(state.env_steps), int(state.learner.num_updates)
+    while env_steps() < total_env_steps:
+      steps_before = env_steps()
+      updates_before = int(view(state.learner.num_updates, 0))
       chunk_start = time.time()
       state, metrics = trainer.chunk(state)
-      summary = train_lib.summarize_chunk(metrics, trainer.task_names)
+      summaries = [train_lib.summarize_chunk(view(metrics, k), trainer.task_names)
+                   for k in range(size)]
       chunk_s = time.time() - chunk_start
       chunks += 1
-      rates = {"perf/env_steps_per_s": (summary["env_steps"] - steps_before) / chunk_s,
-               "perf/updates_per_s": (summary["num_updates"] - updates_before) / chunk_s}
+      rates = [{"perf/env_steps_per_s": (m["env_steps"] - steps_before) / chunk_s,
+                "perf/updates_per_s": (m["num_updates"] - updates_before) / chunk_s}
+               for m in summaries]
       if eval_every_chunks and chunks % eval_every_chunks == 0:
-        results = trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
-                                   jax.random.fold_in(key, chunks),
-                                   tasks=(trainer.inputs.main_task,))
-        ev = evaluation_summary(results, trainer.task_names, trainer.inputs.main_task)
-        rates["eval/success"] = ev["success_rate"]
-        rates["eval/main_return"] = ev["main_return"]
-        rates["eval/success_any"] = ev["success_any_rate"]
-        rates["eval/success_tail"] = ev["success_tail_rate"]
-        rates["eval/final_main_reward"] = ev["final_main_reward"]
+        eval_keys = batch_keys([jax.random.fold_in(key, chunks) for key in keys])
+        main = (trainer.inputs.main_task,)
+        runs = [("eval/", None)]
         if trainer.config.scheduler != "uniform":  # the agent as SAC-Q runs it (evaluate.py)
-          results = trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
-                                     jax.random.fold_in(key, chunks),
-                                     tasks=(trainer.inputs.main_task,),
-                                     q_table=state.scheduler.q_table)
-          ev = evaluation_summary(results, trainer.task_names, trainer.inputs.main_task)
-          rates["eval/scheduled_success"] = ev["success_rate"]
-          rates["eval/scheduled_main_return"] = ev["main_return"]
-      log.write(summary, elapsed(), rates)
+          runs.append(("eval/scheduled_", state.scheduler.q_table))
+        for prefix, q_table in runs:
+          results = jax.device_get(trainer.evaluate(
+              state.learner.policy_params, state.learner.normalizer, eval_keys, tasks=main,
+              q_table=q_table))
+          for k in range(size):
+            ev = evaluation_summary(view(results, k), trainer.task_names, main[0])
+            rates[k].update(_eval_rates(prefix, ev))
+      for k in range(size):
+        logs[k].write(summaries[k], elapsed(), rates[k])
       if bar is not None:
-        bar.update(int(summary["env_steps"]) - steps_before)
-        postfix = {"sps": "%.0f" % rates["perf/env_steps_per_s"],
-                   "ups": "%.1f" % rates["perf/updates_per_s"]}
-        if "success" in summary:
-          postfix["success"] = "%.2f" % summary["success"]
+        bar.update(int(summaries[0]["env_steps"]) - steps_before)
+        postfix = {"sps": "%.0f" % rates[0]["perf/env_steps_per_s"],
+                   "ups": "%.1f" % rates[0]["perf/updates_per_s"]}
+        if "success" in summaries[0]:
+          postfix["success"] = "/".join("%.2f" % m.get("success", 0.0) for m in summaries)
         bar.set_postfix(postfix)
-      done = int(state.env_steps) >= total_env_steps
+      done = env_steps() >= total_env_steps
       out_of_time = stop_after_s and time.time() - start_time > stop_after_s
       if done or out_of_time or time.time() - last_save > checkpoint_every_s:
-        checkpointer.save(int(state.env_steps), state,
-                          _meta(trainer, spec, int(state.env_steps), elapsed()))
+        save()
         last_save = time.time()
       if out_of_time:
         logging.info("stopping after %.0f s at %d env steps (resume to continue)",
-                     time.time() - start_time, int(state.env_steps))
+                     time.time() - start_time, env_steps())
         break
-    if chunks == 0 and checkpointer.latest_step() is None:
-      checkpointer.save(int(state.env_steps), state,
-                        _meta(trainer, spec, int(state.env_steps), elapsed()))
+    if chunks == 0 and checkpointers[0].latest_step() is None:
+      save()
   finally:
     if bar is not None:
       bar.close()
-    log.close()
-    checkpointer.close()
-  summary["wall_clock_s"] = elapsed()
-  summary["chunks_run"] = chunks
-  return summary
+    for log in logs:
+      log.close()
+    for c in checkpointers:
+      c.close()
+  for m in summaries:
+    m["wall_clock_s"] = elapsed()
+    m["chunks_run"] = chunks
+  if size == 1:
+    return summaries[0]
+  return {"members": {w: m for w, m in zip(workdirs, summaries)}, "wall_clock_s": elapsed(),
+          "chunks_run": chunks, "env_steps": float(env_steps())}
+
+
+def _eval_rates(prefix: str, ev: Dict[str, Any]) -> Dict[str, float]:
+  """The chunks.csv columns of one in-training evaluation ('eval/' greedy, 'eval/scheduled_')."""
+  if prefix == "eval/":
+    return {"eval/success": ev["success_rate"], "eval/main_return": ev["main_return"],
+            "eval/success_any": ev["success_any_rate"],
+            "eval/success_tail": ev["success_tail_rate"],
+            "eval/final_main_reward": ev["final_main_reward"]}
+  return {prefix + "success": ev["success_rate"], prefix + "main_return": ev["main_return"]}
 
 
 def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, seed: int = 1,

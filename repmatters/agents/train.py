@@ -87,6 +87,7 @@ class Trainer:
   evaluate: Callable[..., Dict[str, jax.Array]]
   init_fn: Optional[Callable[[jax.Array], TrainState]] = None  # un-jitted init
   chunk_fn: Optional[Callable[[TrainState], Tuple[TrainState, Dict[str, jax.Array]]]] = None
+  evaluate_fn: Optional[Callable[..., Dict[str, jax.Array]]] = None  # un-jitted evaluate
 
   @property
   def task_names(self) -> Tuple[str, ...]:
@@ -360,7 +361,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       init=committed_init, chunk=jax.jit(chunk, donate_argnums=0),
       evaluate=jax.jit(evaluate, static_argnames=("num_envs_per_task", "tasks",
                                                   "record_frames", "sample_actions")),
-      init_fn=init, chunk_fn=chunk)
+      init_fn=init, chunk_fn=chunk, evaluate_fn=evaluate)
 
 
 def summarize_chunk(metrics: Dict[str, Any], task_names: Sequence[str]) -> Dict[str, float]:

@@ -126,3 +126,36 @@ def test_parallel_jobs_run_at_once_with_a_memory_share(tmp_path, monkeypatch):
   assert len(result["skipped"]) == 2
   with pytest.raises(ValueError, match="parallel"):
     run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=_never, parallel=0)
+
+
+def test_population_jobs_train_the_seeds_of_a_run_together(tmp_path, monkeypatch):
+  monkeypatch.setenv("JAX_PLATFORMS", "cpu")
+  monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax_cache"))
+  monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+  root = str(tmp_path / "sweeps")
+  run_dir = os.path.join(root, "toy", "point_mass-uniform")
+  seeds = [os.path.join(run_dir, "seed_%d" % k) for k in (0, 1)]
+  result = run_sweep.run_sweep("toy:uniform", 2, root, extra_flags=["--stop_after_s=0.001"],
+                               population=True)
+  assert result["incomplete"] == ["point_mass-uniform/seed_0", "point_mass-uniform/seed_1"]
+  assert [_steps(w) for w in seeds] == [[256], [256]]
+  result = run_sweep.run_sweep("toy:uniform", 2, root, population=True)
+  assert result["done"] == ["point_mass-uniform/seed_0", "point_mass-uniform/seed_1"], result
+  with open(os.path.join(run_dir, "train_agent.log")) as f:
+    log = f.read()
+  assert "--num_seeds=2" in log and "resumed from %s, %s at 256 env steps" % tuple(seeds) in log
+  for k, workdir in enumerate(seeds):
+    assert _steps(workdir) == [256, 512]
+    with open(os.path.join(workdir, "DONE")) as f:
+      done = json.load(f)
+    assert done["summary"]["env_steps"] >= TOY_STEPS
+    with open(os.path.join(workdir, "experiment.json")) as f:
+      assert json.load(f)["seed"] == k
+  result = run_sweep.run_sweep("toy:uniform", 2, root, launcher=_never, population=True)
+  assert result["skipped"] == ["point_mass-uniform/seed_0", "point_mass-uniform/seed_1"]
+  # A third seed cannot join the two finished ones in a population job: reported, not run.
+  result = run_sweep.run_sweep("toy:uniform", 3, root, launcher=_never, population=True)
+  assert len(result["failed"]) == 3
+  with open(os.path.join(root, "toy", "failed.json")) as f:
+    failed = json.load(f)
+  assert "seeds [0, 1] are done and [2] are not" in failed["point_mass-uniform/seeds_0-2"]["reason"]

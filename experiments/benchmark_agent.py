@@ -1,0 +1,108 @@
+"""Env-steps/s and learner updates/s of the training program, alone or as a population.
+
+  python experiments/benchmark_agent.py --task=lift --num_seeds=1,2,4,8 --chunks=3
+
+For each population size P (train_agent --num_seeds=P: P seeds vmapped in one program) the
+training program is compiled, run for one warm-up chunk (replay warm-up included, so the
+learner runs in the timed chunks) and then `--chunks` timed chunks. Reports per member and in
+all (P x per member) env-steps/s and updates/s, compile time and peak GPU memory. No
+checkpoints, no logging: the figures are the program's own.
+"""
+
+import repmatters  # noqa: F401  (sets XLA_FLAGS before jax is imported)
+
+import json
+import time
+
+from absl import app, flags
+import jax
+import jax.numpy as jnp
+
+from repmatters.agents import experiment
+from repmatters.agents import population
+
+_TASK = flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
+_NUM_ENVS = flags.DEFINE_integer("num_envs", 256, "parallel envs per member")
+_SEEDS = flags.DEFINE_list("num_seeds", ["1", "2", "4"], "population sizes to time")
+_CHUNKS = flags.DEFINE_integer("chunks", 3, "timed chunks per population size")
+_OVERRIDE = flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
+_EPISODE_LENGTH = flags.DEFINE_integer("episode_length", 0, "episode length (0: the env's)")
+_JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
+
+
+def _peak_memory_gib():
+  stats = jax.devices()[0].memory_stats() or {}
+  peak = stats.get("peak_bytes_in_use")
+  return None if peak is None else peak / 2**30
+
+
+def measure(trainer, size: int, chunks: int) -> dict:
+  """Times `chunks` chunks of a population of `size` (size 1: the plain program)."""
+  if chunks < 1:
+    raise ValueError("--chunks must be >= 1, got %d" % chunks)
+  if size == 1:   # the plain program, as train_agent runs one seed
+    program, keys = trainer, jax.random.PRNGKey(0)
+  else:
+    program = population.make_population(trainer, size)
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in range(size)])
+  first = lambda x: int(jnp.ravel(x)[0])
+  t0 = time.perf_counter()
+  state = program.init(keys)
+  compiled = program.chunk.lower(state).compile()
+  compile_s = time.perf_counter() - t0
+  # Warm-up chunks until the learner runs in every member (the replay has min_replay_steps).
+  warmup = 0
+  while True:
+    state, _ = compiled(state)
+    warmup += 1
+    if int(jnp.min(state.learner.num_updates)) > 0 or warmup >= 50:
+      break
+  jax.block_until_ready(state)
+  steps0, updates0 = first(state.env_steps), first(state.learner.num_updates)
+  t0 = time.perf_counter()
+  for _ in range(chunks):
+    state, metrics = compiled(state)
+  jax.block_until_ready(metrics)
+  seconds = time.perf_counter() - t0
+  steps = first(state.env_steps) - steps0
+  updates = first(state.learner.num_updates) - updates0
+  return {"num_seeds": size, "num_envs_per_member": trainer.config.num_envs,
+          "env_steps_per_s_per_member": steps / seconds,
+          "env_steps_per_s": size * steps / seconds,
+          "updates_per_s_per_member": updates / seconds,
+          "updates_per_s": size * updates / seconds,
+          "timed_chunks": chunks, "timed_s": seconds, "warmup_chunks": warmup,
+          "compile_s": compile_s, "peak_gpu_memory_gib": _peak_memory_gib(),
+          "device": jax.devices()[0].device_kind}
+
+
+def main(_):
+  sizes = [int(s) for s in _SEEDS.value]
+  if any(s < 1 for s in sizes):
+    raise app.UsageError("--num_seeds values must be >= 1, got %s" % sizes)
+  spec = experiment.Spec(task=_TASK.value, num_envs=_NUM_ENVS.value,
+                         episode_length=_EPISODE_LENGTH.value, overrides=list(_OVERRIDE.value))
+  config, env, inputs = experiment.build(spec)
+  from repmatters.agents import train as train_lib  # pylint: disable=g-import-not-at-top
+  trainer = train_lib.make_train(config, env, inputs)
+  print("task %s, %d envs per member, %d env steps and %d updates per chunk, physics %s" %
+        (spec.task, config.num_envs, trainer.steps_per_chunk,
+         config.updates_per_iteration * config.iterations_per_chunk,
+         getattr(env, "impl", "-")))
+  print("%9s %14s %18s %12s %18s %10s %8s" % ("num_seeds", "env-steps/s", "per member",
+                                             "updates/s", "per member", "compile s", "GiB"))
+  for size in sizes:
+    r = measure(trainer, size, _CHUNKS.value)
+    r.update(task=spec.task, overrides=list(spec.overrides),
+             physics=getattr(env, "impl", None))
+    mem = r["peak_gpu_memory_gib"]
+    print("%9d %14.0f %18.0f %12.1f %18.1f %10.1f %8s" % (
+        size, r["env_steps_per_s"], r["env_steps_per_s_per_member"], r["updates_per_s"],
+        r["updates_per_s_per_member"], r["compile_s"], "-" if mem is None else "%.1f" % mem))
+    if _JSON.value:
+      with open(_JSON.value, "a") as f:
+        f.write(json.dumps(r) + "\n")
+
+
+if __name__ == "__main__":
+  app.run(main)

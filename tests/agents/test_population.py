@@ -1,0 +1,133 @@
+"""A population (several seeds vmapped in one program) equals the single runs of its seeds."""
+
+import csv
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from repmatters.agents import experiment
+from repmatters.agents import population
+from repmatters.agents import runner
+from repmatters.agents import train as train_lib
+from repmatters.agents.point_mass import PointMass
+from tests.agents.test_checkpoint import TINY
+
+OVERRIDES = ["policy_torso_size=16", "policy_head_size=16", "critic_torso_size=16",
+             "critic_head_size=16", "batch_size=4", "num_samples=4", "unroll_length=4",
+             "iterations_per_chunk=3", "updates_per_iteration=2", "min_replay_steps=16",
+             "replay_capacity=256", "switch_every=4", "eval_envs=4"]
+
+
+def _close(a, b, rtol=1e-5, atol=1e-6):
+  leaves_a, leaves_b = jax.tree.leaves(a), jax.tree.leaves(b)
+  assert len(leaves_a) == len(leaves_b)
+  for x, y in zip(leaves_a, leaves_b):
+    x, y = np.asarray(x), np.asarray(y)
+    if np.issubdtype(x.dtype, np.floating):
+      np.testing.assert_allclose(x, y, rtol=rtol, atol=atol)
+    else:
+      np.testing.assert_array_equal(x, y)
+
+
+def test_members_equal_the_single_runs_of_their_seeds():
+  trainer = train_lib.make_train(TINY, PointMass(episode_length=8))
+  pop = population.make_population(trainer, 2)
+  seeds = (3, 7)
+  keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+  state = pop.init(keys)
+  assert state.env_steps.shape == (2,)
+  for _ in range(2):   # two chunks: the learner runs (min_replay_steps reached) in the second
+    state, metrics = pop.chunk(state)
+  assert np.all(np.asarray(state.learner.num_updates) > 0)
+  for k, seed in enumerate(seeds):
+    single = trainer.init(jax.random.PRNGKey(seed))
+    for _ in range(2):
+      single, single_metrics = trainer.chunk(single)
+    _close(population.member(state, k), single)
+    _close(population.member(metrics, k), single_metrics)
+  # The members differ (different seeds), and evaluation runs per member.
+  first = np.asarray(jax.tree.leaves(state.learner.policy_params)[0])  # [P, ...]
+  assert not np.allclose(first[0], first[1])
+  results = pop.evaluate(state.learner.policy_params, state.learner.normalizer, keys,
+                         num_envs_per_task=2, tasks=(trainer.inputs.main_task,),
+                         q_table=state.scheduler.q_table)
+  single_results = trainer.evaluate(population.member(state.learner.policy_params, 1),
+                                    population.member(state.learner.normalizer, 1), keys[1],
+                                    num_envs_per_task=2, tasks=(trainer.inputs.main_task,),
+                                    q_table=state.scheduler.q_table[1])
+  _close(population.member(results, 1), single_results)
+
+
+def test_make_population_refuses_bad_input():
+  trainer = train_lib.make_train(TINY, PointMass(episode_length=8))
+  with pytest.raises(ValueError, match="at least one member"):
+    population.make_population(trainer, 0)
+  pop = population.make_population(trainer, 2)
+  with pytest.raises(ValueError, match="already batched"):
+    population.make_population(pop, 2)
+  with pytest.raises(ValueError, match="got 3 keys"):
+    pop.init(jnp.stack([jax.random.PRNGKey(s) for s in range(3)]))
+
+
+def _rows(path):
+  with open(path) as f:
+    return list(csv.DictReader(f))
+
+
+def test_run_training_population_logs_checkpoints_and_resumes_per_member(tmp_path):
+  spec = experiment.Spec(task="point_mass", num_envs=4, seed=5, episode_length=8,
+                         overrides=OVERRIDES)
+  workdirs = [str(tmp_path / ("seed_%d" % s)) for s in (5, 6)]
+  chunk_steps = 4 * 4 * 3
+  out = runner.run_training(spec, workdirs, total_env_steps=2 * chunk_steps,
+                            stop_after_s=1e-3, progress=False, eval_every_chunks=1)
+  assert set(out["members"]) == set(workdirs) and out["env_steps"] == chunk_steps
+  for k, w in enumerate(workdirs):
+    assert experiment.read_spec(w).seed == 5 + k   # each member's own spec, as a single run's
+    assert os.listdir(os.path.join(w, "checkpoints")) == [str(chunk_steps)]
+    rows = _rows(os.path.join(w, "chunks.csv"))
+    assert [int(r["env_steps"]) for r in rows] == [chunk_steps]
+    assert 0.0 <= float(rows[0]["eval/success"]) <= 1.0
+    assert 0.0 <= float(rows[0]["eval/scheduled_success"]) <= 1.0
+  # Resume both to the end; then member 1's workdir resumes on its own as a single run.
+  out = runner.run_training(spec, workdirs, total_env_steps=2 * chunk_steps, progress=False)
+  assert out["env_steps"] == 2 * chunk_steps and out["chunks_run"] == 1
+  for w in workdirs:
+    assert [int(r["env_steps"]) for r in _rows(os.path.join(w, "chunks.csv"))] == [
+        chunk_steps, 2 * chunk_steps]
+  single_spec = experiment.Spec(task="point_mass", num_envs=4, seed=6, episode_length=8,
+                                overrides=OVERRIDES)
+  out = runner.run_training(single_spec, workdirs[1], total_env_steps=3 * chunk_steps,
+                            progress=False)
+  assert out["env_steps"] == 3 * chunk_steps
+  # The single run that seed 6 makes from scratch equals member 1 of the population.
+  fresh = runner.run_training(single_spec, str(tmp_path / "alone"),
+                              total_env_steps=2 * chunk_steps, progress=False)
+  member = _rows(os.path.join(workdirs[1], "episodes.csv"))[:2]
+  alone = _rows(os.path.join(str(tmp_path / "alone"), "episodes.csv"))
+  for a, b in zip(member, alone):
+    assert a["env_steps"] == b["env_steps"]
+    np.testing.assert_allclose(float(a["return_reach"]), float(b["return_reach"]), rtol=1e-4)
+  del fresh
+
+
+def test_run_training_population_refuses_mixed_workdirs(tmp_path):
+  spec = experiment.Spec(task="point_mass", num_envs=4, seed=0, episode_length=8,
+                         overrides=OVERRIDES)
+  chunk_steps = 4 * 4 * 3
+  runner.run_training(spec, str(tmp_path / "a"), total_env_steps=chunk_steps, progress=False)
+  with pytest.raises(ValueError, match="all its members or none"):
+    runner.run_training(spec, [str(tmp_path / "a"), str(tmp_path / "b")],
+                        total_env_steps=2 * chunk_steps, progress=False)
+  with pytest.raises(ValueError, match="must differ"):
+    runner.run_training(spec, [str(tmp_path / "c")] * 2, total_env_steps=chunk_steps,
+                        progress=False)
+  other = experiment.Spec(task="point_mass", num_envs=8, seed=1, episode_length=8,
+                          overrides=OVERRIDES)
+  runner.run_training(other, str(tmp_path / "d"), total_env_steps=chunk_steps, progress=False)
+  with pytest.raises(ValueError, match="share one spec"):
+    runner.run_training(spec, [str(tmp_path / "e"), str(tmp_path / "d")],
+                        total_env_steps=chunk_steps, progress=False)

@@ -1,0 +1,35 @@
+"""experiments/benchmark_agent.py on CPU: the plain program and a population of two, timed."""
+
+import json
+import os
+import subprocess
+import sys
+
+from tests.agents.test_end_to_end import ROOT, TINY
+
+
+def test_benchmark_times_each_population_size(tmp_path):
+  out_json = str(tmp_path / "bench.jsonl")
+  flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
+  env = dict(os.environ, JAX_PLATFORMS="cpu")
+  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1,2",
+                         "--chunks=1", "--json_out=" + out_json] + flags, cwd=ROOT, env=env,
+                        capture_output=True, text=True, timeout=400)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+  with open(out_json) as f:
+    rows = [json.loads(line) for line in f]
+  assert [r["num_seeds"] for r in rows] == [1, 2]
+  for r in rows:
+    # The learner ran in the timed chunk (after the replay warm-up), and the totals are the
+    # per-member figures times the population size.
+    assert r["updates_per_s_per_member"] > 0 and r["env_steps_per_s_per_member"] > 0
+    assert abs(r["env_steps_per_s"] - r["num_seeds"] * r["env_steps_per_s_per_member"]) < 1e-6 * r["env_steps_per_s"]
+    assert r["warmup_chunks"] >= 1 and r["num_envs_per_member"] == 8
+  assert "num_seeds" in proc.stdout and "per member" in proc.stdout
+
+
+def test_benchmark_refuses_bad_sizes():
+  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=0",
+                         "--task=point_mass"], cwd=ROOT, capture_output=True, text=True,
+                        timeout=200, env=dict(os.environ, JAX_PLATFORMS="cpu"))
+  assert proc.returncode != 0 and "must be >= 1" in proc.stderr
