@@ -5,8 +5,9 @@
 Per workdir, against env steps (top row) and wall-clock (bottom row): the main task's success
 at the end of training episodes and at any step (episodes.csv, the paper's measure: episodes
 of the acting envs, scheduler on), the success of envs pinned to the main task (when trained
-with main_task_fraction > 0) and greedy main-task evaluation success (chunks.csv, written when
-train_agent ran with --eval_every_chunks). Labels default to the task names.
+with main_task_fraction > 0), greedy main-task evaluation success and the scheduled evaluation's
+(the intentions the SAC-Q table rates best, as evaluate.py --scheduled; both in chunks.csv,
+written when train_agent ran with --eval_every_chunks). Labels default to the task names.
 """
 
 import json
@@ -29,7 +30,9 @@ CURVES = (("episodes.csv", "success", "training episodes: success at end", "-"),
           ("episodes.csv", "success_any", "training episodes: success at any step", ":"),
           ("episodes.csv", "pinned_success",
            "envs pinned to the main task (sampled actions): success at end", "-."),
-          ("chunks.csv", "eval/success", "greedy evaluation: success at end", "--"))
+          ("chunks.csv", "eval/success", "greedy evaluation: success at end", "--"),
+          ("chunks.csv", "eval/scheduled_success",
+           "scheduled evaluation (SAC-Q table, greedy actions): success at end", (0, (1, 3, 4, 3))))
 
 
 def run_label(workdir: str) -> str:
@@ -58,7 +61,7 @@ def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> L
       if not cols:
         continue
       for ax, x in zip(axes, (cols["env_steps"] / 1e6, cols["wall_clock_s"] / 60.0)):
-        ax.plot(x, cols[column], style, color=colours[i % len(colours)],
+        ax.plot(x, cols[column], linestyle=style, color=colours[i % len(colours)],
                 label="%s, %s" % (label, what))
       drawn += 1
   if not drawn:
