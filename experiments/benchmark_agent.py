@@ -20,6 +20,7 @@ import jax.numpy as jnp
 
 from repmatters.agents import experiment
 from repmatters.agents import population
+from repmatters.agents import train as train_lib
 
 _TASK = flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
 _NUM_ENVS = flags.DEFINE_integer("num_envs", 256, "parallel envs per member")
@@ -27,6 +28,8 @@ _SEEDS = flags.DEFINE_list("num_seeds", ["1", "2", "4"], "population sizes to ti
 _CHUNKS = flags.DEFINE_integer("chunks", 3, "timed chunks per population size")
 _OVERRIDE = flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
 _EPISODE_LENGTH = flags.DEFINE_integer("episode_length", 0, "episode length (0: the env's)")
+_PHYSICS = flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
+                             "MJX backend (populations run JAX physics under auto)")
 _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
 
 
@@ -81,24 +84,28 @@ def main(_):
   if any(s < 1 for s in sizes):
     raise app.UsageError("--num_seeds values must be >= 1, got %s" % sizes)
   spec = experiment.Spec(task=_TASK.value, num_envs=_NUM_ENVS.value,
-                         episode_length=_EPISODE_LENGTH.value, overrides=list(_OVERRIDE.value))
-  config, env, inputs = experiment.build(spec)
-  from repmatters.agents import train as train_lib  # pylint: disable=g-import-not-at-top
-  trainer = train_lib.make_train(config, env, inputs)
-  print("task %s, %d envs per member, %d env steps and %d updates per chunk, physics %s" %
-        (spec.task, config.num_envs, trainer.steps_per_chunk,
-         config.updates_per_iteration * config.iterations_per_chunk,
-         getattr(env, "impl", "-")))
-  print("%9s %14s %18s %12s %18s %10s %8s" % ("num_seeds", "env-steps/s", "per member",
-                                             "updates/s", "per member", "compile s", "GiB"))
+                         episode_length=_EPISODE_LENGTH.value, overrides=list(_OVERRIDE.value),
+                         physics=_PHYSICS.value)
+  print("%9s %14s %18s %12s %18s %10s %8s %8s" % ("num_seeds", "env-steps/s", "per member",
+                                                  "updates/s", "per member", "compile s", "GiB",
+                                                  "physics"))
+  trainers = {}
   for size in sizes:
+    # The plain program and a population may run different physics (experiment.physics_impl).
+    impl = experiment.physics_impl(spec, size) if spec.task != "point_mass" else "-"
+    if impl not in trainers:
+      config, env, inputs = experiment.build(spec, population_size=size)
+      trainers[impl] = train_lib.make_train(config, env, inputs)
+    trainer = trainers[impl]
     r = measure(trainer, size, _CHUNKS.value)
     r.update(task=spec.task, overrides=list(spec.overrides),
-             physics=getattr(env, "impl", None))
+             physics=getattr(trainer.env, "impl", None),
+             steps_per_chunk=trainer.steps_per_chunk)
     mem = r["peak_gpu_memory_gib"]
-    print("%9d %14.0f %18.0f %12.1f %18.1f %10.1f %8s" % (
+    print("%9d %14.0f %18.0f %12.1f %18.1f %10.1f %8s %8s" % (
         size, r["env_steps_per_s"], r["env_steps_per_s_per_member"], r["updates_per_s"],
-        r["updates_per_s_per_member"], r["compile_s"], "-" if mem is None else "%.1f" % mem))
+        r["updates_per_s_per_member"], r["compile_s"], "-" if mem is None else "%.1f" % mem,
+        r["physics"] or "-"))
     if _JSON.value:
       with open(_JSON.value, "a") as f:
         f.write(json.dumps(r) + "\n")

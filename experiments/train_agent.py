@@ -52,6 +52,9 @@ flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every 
 flags.DEFINE_bool("save_replay", True, "checkpoint the replay contents (else refill on resume)")
 flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
+flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
+                  "MJX backend: auto is MuJoCo Warp on a GPU where warp-lang imports (JAX "
+                  "physics for --num_seeds > 1), else JAX")
 flags.DEFINE_integer("num_seeds", 1, "train seeds --seed .. --seed+N-1 together as one vmapped "
                      "program on one device (--workdir must contain {seed}: one workdir per seed)")
 
@@ -63,7 +66,7 @@ def spec_from_flags() -> experiment.Spec:
       representation_dir=FLAGS.representation_dir,
       representation_size=FLAGS.representation_size, cameras=list(FLAGS.cameras),
       image_size=FLAGS.image_size, episode_length=FLAGS.episode_length,
-      overrides=list(FLAGS.override))
+      overrides=list(FLAGS.override), physics=FLAGS.physics)
 
 
 def workdir_from_flags(seed_offset: int = 0) -> str:

@@ -32,6 +32,7 @@ class Spec:
   image_size: int = 64
   episode_length: int = 0  # 0: the env's default
   overrides: List[str] = dataclasses.field(default_factory=list)
+  physics: str = "auto"  # MJX backend of the sim domains: auto | jax | warp
 
   def to_dict(self) -> Dict[str, Any]:
     return dataclasses.asdict(self)
@@ -69,8 +70,27 @@ def default_cameras(spec: Spec) -> Tuple[str, ...]:
   return ("front_left",)
 
 
-def make_env(spec: Spec, with_cameras: Optional[bool] = None):
+PHYSICS = ("auto", "jax", "warp")
+
+
+def physics_impl(spec: Spec, population_size: int = 1) -> str:
+  """The MJX backend to build: the spec's, except that a population (several seeds vmapped,
+  population.py) runs JAX physics under 'auto', since MuJoCo Warp's calls do not batch over a
+  second axis (its contact and constraint pools are shared by all worlds of one call)."""
+  if spec.physics not in PHYSICS:
+    raise ValueError("physics must be one of %s, got %r" % (PHYSICS, spec.physics))
+  if population_size > 1:
+    if spec.physics == "warp":
+      raise ValueError("a population (%d seeds) cannot run MuJoCo Warp physics (its calls do "
+                       "not batch over seeds); use physics 'jax' or 'auto', or one seed"
+                       % population_size)
+    return "jax"
+  return spec.physics
+
+
+def make_env(spec: Spec, with_cameras: Optional[bool] = None, population_size: int = 1):
   """The single env of the spec ('point_mass' or a repmatters.sim domain)."""
+  impl = physics_impl(spec, population_size)
   with_cameras = needs_cameras(spec) if with_cameras is None else with_cameras
   if spec.task == "point_mass":
     kwargs = {"image_size": spec.image_size if with_cameras else 0}
@@ -82,7 +102,7 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
     make = sim.make_env
   except (ImportError, AttributeError) as e:
     raise RuntimeError("repmatters.sim.make_env is not available yet (%s)" % e) from e
-  kwargs = {}
+  kwargs = {"impl": impl}
   if with_cameras:
     kwargs["cameras"] = tuple(spec.cameras) or default_cameras(spec)
     kwargs["image_size"] = spec.image_size
@@ -104,10 +124,12 @@ def make_config(spec: Spec) -> Config:
   return config
 
 
-def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any, AgentInputs]:
-  """(config, env, inputs) of a spec; representation pieces are loaded when asked for."""
+def build(spec: Spec, with_cameras: Optional[bool] = None,
+          population_size: int = 1) -> Tuple[Config, Any, AgentInputs]:
+  """(config, env, inputs) of a spec; representation pieces are loaded when asked for.
+  population_size > 1: the env of a population's members (physics_impl)."""
   config = make_config(spec)
-  env = make_env(spec, with_cameras)
+  env = make_env(spec, with_cameras, population_size)
   embed = None
   if config.inputs == "embedding":
     if not spec.representation_dir:

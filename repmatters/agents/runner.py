@@ -126,7 +126,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                       w, stored.to_dict(), specs[k].to_dict())
       specs[k] = stored
     experiment.write_spec(w, specs[k])
-  config, env, inputs = experiment.build(specs[0])
+  config, env, inputs = experiment.build(specs[0], population_size=size)
   if size > 1:
     if num_devices not in (None, 0, 1):
       raise ValueError("a population (%d workdirs) runs on one device, got num_devices=%d"

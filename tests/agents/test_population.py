@@ -131,3 +131,16 @@ def test_run_training_population_refuses_mixed_workdirs(tmp_path):
   with pytest.raises(ValueError, match="share one spec"):
     runner.run_training(spec, [str(tmp_path / "e"), str(tmp_path / "d")],
                         total_env_steps=chunk_steps, progress=False)
+
+
+def test_populations_run_jax_physics():
+  spec = experiment.Spec(task="lift")
+  assert experiment.physics_impl(spec) == "auto"          # one seed: the env resolves it
+  assert experiment.physics_impl(spec, population_size=3) == "jax"
+  assert experiment.physics_impl(experiment.Spec(physics="warp")) == "warp"
+  with pytest.raises(ValueError, match="cannot run MuJoCo Warp"):
+    experiment.physics_impl(experiment.Spec(physics="warp"), population_size=2)
+  with pytest.raises(ValueError, match="physics must be one of"):
+    experiment.physics_impl(experiment.Spec(physics="bullet"))
+  # An older workdir's experiment.json (no physics field) reads as 'auto'.
+  assert experiment.Spec.from_dict({"task": "lift"}).physics == "auto"
