@@ -185,21 +185,22 @@ run_stage() {
         [ -d "$RUNS/rep_beta_vae_entangled_size$size" ] && \
           ln -sfn "../rep_beta_vae_entangled_size$size" "$RUNS/representations/beta_vae_entangled_$size"
       done
-      # Tasks generated from the untrained models need their embedding range on the dataset
-      # (sweeps.Run.representation_dir): colour segmentation is one model, random projection
-      # one per size.
+      # Embedding ranges that the slice's generated tasks need and lack (run_sweep.py lists them:
+      # colour segmentation and random projection are untrained, so only this stage computes
+      # theirs), computed on the dataset.
       pids=()
-      for size in small medium; do
-        for m in colour_segmentation random_projection; do
-          d="$RUNS/representations/$m"; [ $m = random_projection ] && d="${d}_$size"
-          [ -f "$d/range_$size.json" ] && continue
-          mkdir -p "$d"
-          timeout 150 python3 experiments/embedding_range.py --model=$m --size=$size \
-            --representation_dir="$d" --dataset_dir="$RUNS/dataset" \
-            --num_batches=${RANGE_BATCHES:-40} > "$d/range_$size.log" 2>&1 &
-          pids+=($!)
-        done
-      done
+      if ! python3 experiments/run_sweep.py --sweep=${STUDY:-scheduling:lift} \
+           --representation_root="$RUNS/representations" --missing_ranges > /tmp/missing_ranges.txt; then
+        echo "run_sweep.py --missing_ranges failed" >&2; : > /tmp/missing_ranges.txt
+      fi
+      while read -r m size d; do
+        [ -n "$m" ] || continue
+        mkdir -p "$d"
+        timeout 150 python3 experiments/embedding_range.py --model=$m --size=$size \
+          --representation_dir="$d" --dataset_dir="$RUNS/dataset" \
+          --num_batches=${RANGE_BATCHES:-40} > "$d/range_$size.log" 2>&1 &
+        pids+=($!)
+      done < /tmp/missing_ranges.txt
       wait_all "${pids[@]}" || echo "an embedding range failed (representations/*/range_*.log)"
       # Each job gets MEM_FRACTION of the GPU when it is set (so that "agents+study" fits),
       # else run_sweep's 0.9 / STUDY_PARALLEL.

@@ -22,7 +22,7 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from absl import app, flags
 
@@ -235,6 +235,26 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   return result
 
 
+def missing_ranges(spec: str, representation_root: str) -> List[Tuple[str, str, str]]:
+  """(model, size, directory) of every embedding range (range_<size>.json) that the generated
+  tasks of the runs of `spec` need and that is not there yet, each once; trained models
+  without a checkpoint directory are left out (check_run reports them)."""
+  from repmatters.representations import ranges  # pylint: disable=g-import-not-at-top
+  _, runs = sweeps.resolve(spec)
+  out = []
+  for run in runs:
+    if not run.aux_from_representation:
+      continue
+    directory = run.representation_dir(representation_root)
+    if run.representation in sweeps.TRAINED and not os.path.isdir(directory):
+      continue
+    size = run.range_size()
+    need = (run.representation, size, directory)
+    if need not in out and not os.path.exists(os.path.join(directory, ranges.RANGE_FILE % size)):
+      out.append(need)
+  return out
+
+
 def _brief(summary: Dict) -> str:
   keys = ("env_steps", "success", "success_any")
   return ", ".join("%s=%s" % (k, summary[k]) for k in keys if k in summary)
@@ -261,6 +281,10 @@ def main(argv):
     sweeps.resolve(FLAGS.sweep)
   except ValueError as e:
     raise app.UsageError(str(e)) from e
+  if FLAGS.missing_ranges:
+    for need in missing_ranges(FLAGS.sweep, FLAGS.representation_root):
+      print(" ".join(need))
+    return 0
   result = run_sweep(FLAGS.sweep, FLAGS.seeds, FLAGS.root, FLAGS.budget_env_steps,
                      FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
                      FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel,
@@ -281,6 +305,9 @@ def define_flags() -> None:
                             "--extra_flag=--stop_after_s=3000")
   flags.DEFINE_bool("dry_run", False, "print the commands, run nothing")
   flags.DEFINE_bool("list", False, "list sweeps, slices and runs")
+  flags.DEFINE_bool("missing_ranges", False, "print 'model size dir' for every embedding range "
+                    "the slice's generated tasks need and lack (experiments/embedding_range.py "
+                    "computes them), run nothing")
   flags.DEFINE_bool("stop_on_error", False, "stop at the first failed run")
   flags.DEFINE_bool("population", False, "train the seeds of each run together as one "
                     "vmapped program (train_agent --num_seeds), one job per run")

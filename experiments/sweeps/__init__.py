@@ -46,6 +46,21 @@ class Run:
   def tag(self) -> Dict[str, Optional[str]]:
     return dict(self.tags)
 
+  def flag(self, name: str, default: str = "") -> str:
+    """The value of train_agent flag --name in this run's flags (default: not set)."""
+    for flag in self.flags:
+      key, _, value = flag[2:].partition("=")
+      if key == name:
+        return value
+    return default
+
+  def range_size(self) -> str:
+    """Size name of the embedding range its generated tasks read (range_<size>.json): that of
+    --representation_size (2 dims: small; 1..16: medium; 0: full), which for a one-model
+    representation need not be `representation_size` (the checkpoint's)."""
+    from repmatters import representations  # pylint: disable=g-import-not-at-top
+    return representations.size_name(int(self.flag("representation_size", "0")))
+
   @property
   def aux_from_representation(self) -> bool:
     """Whether the run's auxiliary tasks are generated from its representation."""
@@ -160,10 +175,7 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
   representations have a checkpoint directory and generated tasks their embedding range.
   """
   from repmatters import representations  # pylint: disable=g-import-not-at-top
-  values = {}
-  for flag in run.flags:
-    key, _, value = flag[2:].partition("=")
-    values[key] = value
+  values = {key: run.flag(key) for key in ("inputs", "aux_tasks", "representation_size")}
   problems = []
   uses_rep = False
   size_name = None  # of --representation_size, when the run uses a representation and it is valid
@@ -177,7 +189,7 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
     except ValueError as e:
       problems.append("--%s=%s: %s" % (key, value, e))
   if uses_rep:
-    size = int(values.get("representation_size", "0"))
+    size = int(values["representation_size"] or "0")
     try:
       size_name = representations.size_name(size)
     except ValueError as e:

@@ -159,3 +159,19 @@ def test_population_jobs_train_the_seeds_of_a_run_together(tmp_path, monkeypatch
   with open(os.path.join(root, "toy", "failed.json")) as f:
     failed = json.load(f)
   assert "seeds [0, 1] are done and [2] are not" in failed["point_mass-uniform/seeds_0-2"]["reason"]
+
+
+def test_missing_ranges_lists_each_needed_range_once(tmp_path):
+  root = str(tmp_path / "reps")
+  # No MONet checkpoint: nothing to compute a range from (check_run reports the checkpoint).
+  assert run_sweep.missing_ranges("scheduling:lift", root) == []
+  os.makedirs(os.path.join(root, "monet"))
+  with open(os.path.join(root, "monet", "range_small.json"), "w") as f:
+    f.write("{}")
+  # 4 tasks read the Small range (there); 8, 16 and 32 the Medium one (2 x 4 runs, listed once).
+  assert run_sweep.missing_ranges("scheduling:lift", root) == [
+      ("monet", "medium", os.path.join(root, "monet"))]
+  # Untrained models need no checkpoint: their ranges are listed per size directory.
+  assert run_sweep.missing_ranges("aux_tasks:lift:random_projection", root) == [
+      ("random_projection", "small", os.path.join(root, "random_projection_small")),
+      ("random_projection", "medium", os.path.join(root, "random_projection_medium"))]

@@ -2,6 +2,7 @@
 
 import os
 import subprocess
+import sys
 import tarfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -91,13 +92,18 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   """The study stage links each model's workdir (LINK_<model> overrides) for run_sweep.py."""
   bindir = tmp_path / "bin"
   bindir.mkdir()
-  (bindir / "python3").write_text("#!/bin/bash\necho \"$*\" >> %s\n" % (tmp_path / "calls.log"))
+  # A fake python3 logs its arguments; run_sweep.py --missing_ranges really runs (from the repo).
+  (bindir / "python3").write_text(
+      "#!/bin/bash\nif [[ \"$*\" == *--missing_ranges* ]]; then cd %s && exec %s \"$@\"; fi\n"
+      "echo \"$*\" >> %s\n" % (ROOT, sys.executable, tmp_path / "calls.log"))
   (bindir / "python3").chmod(0o755)
   runs = tmp_path / "runs_dev"
   for w in ("rep_monet", "rep_beta_vae_disentangled", "rep_beta_vae_disentangled_beta4",
             "rep_beta_vae_entangled_sizesmall"):
     (runs / w).mkdir(parents=True)
-  proc = _suite(tmp_path, runs, tmp_path / "out", "study",
+  # The Small slice of the aux-task study; MONet's Small range is there already.
+  (runs / "rep_monet" / "range_small.json").write_text("{}")
+  proc = _suite(tmp_path, runs, tmp_path / "out", "study", STUDY="aux_tasks:lift:small",
                 LINK_beta_vae_disentangled="rep_beta_vae_disentangled_beta4",
                 PATH="%s:%s" % (bindir, os.environ["PATH"]))
   assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -107,14 +113,14 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   assert not (links / "transporter").exists()
   assert os.readlink(links / "beta_vae_entangled_small") == "../rep_beta_vae_entangled_sizesmall"
   assert "run_sweep.py" in (tmp_path / "calls.log").read_text()
-  # The untrained models' embedding ranges (generated tasks need them): one colour
-  # segmentation dir, a random projection dir per size.
+  # The embedding ranges the slice's generated tasks need and lack (run_sweep.py
+  # --missing_ranges), each computed once: not MONet's (there) nor the Transporter's (no
+  # checkpoint), the untrained models' too.
   calls = (tmp_path / "calls.log").read_text().splitlines()
   ranges = sorted(c.split("--representation_dir=")[1].split()[0] + ":" + c.split("--size=")[1].split()[0]
                   for c in calls if "embedding_range.py" in c)
-  assert ranges == ["%s/representations/%s:%s" % (runs, d, s) for d, s in (
-      ("colour_segmentation", "medium"), ("colour_segmentation", "small"),
-      ("random_projection_medium", "medium"), ("random_projection_small", "small"))]
+  assert ranges == ["%s/representations/%s:small" % (runs, d) for d in (
+      "beta_vae_entangled_small", "colour_segmentation", "random_projection_small")]
 
 
 def test_unpack_restores_several_carried_dirs(tmp_path):
