@@ -117,6 +117,8 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   for k, w in enumerate(workdirs):
     os.makedirs(w, exist_ok=True)
     stored = experiment.read_spec(w)
+    if stored is not None:  # the physics backend is this launch's choice, not the workdir's
+      stored = dataclasses.replace(stored, physics=spec.physics)
     if stored is not None and stored.to_dict() != specs[k].to_dict():
       if size > 1:
         raise ValueError("workdir %s was started with %s, not %s: a population's members "

@@ -98,11 +98,13 @@ def test_run_training_population_logs_checkpoints_and_resumes_per_member(tmp_pat
   for w in workdirs:
     assert [int(r["env_steps"]) for r in _rows(os.path.join(w, "chunks.csv"))] == [
         chunk_steps, 2 * chunk_steps]
+  # (A resume may pick another physics backend: it is not part of the workdir's spec.)
   single_spec = experiment.Spec(task="point_mass", num_envs=4, seed=6, episode_length=8,
-                                overrides=OVERRIDES)
+                                overrides=OVERRIDES, physics="jax")
   out = runner.run_training(single_spec, workdirs[1], total_env_steps=3 * chunk_steps,
                             progress=False)
   assert out["env_steps"] == 3 * chunk_steps
+  assert experiment.read_spec(workdirs[1]).physics == "jax"
   # The single run that seed 6 makes from scratch equals member 1 of the population.
   fresh = runner.run_training(single_spec, str(tmp_path / "alone"),
                               total_env_steps=2 * chunk_steps, progress=False)
