@@ -86,6 +86,10 @@ def workdirs_from_flags():
   if FLAGS.num_devices > 1:
     raise app.UsageError("--num_seeds > 1 trains on one device; drop --num_devices=%d"
                          % FLAGS.num_devices)
+  try:
+    experiment.physics_impl(spec_from_flags(), FLAGS.num_seeds)
+  except ValueError as e:
+    raise app.UsageError(str(e)) from e
   return [workdir_from_flags(k) for k in range(FLAGS.num_seeds)]
 
 

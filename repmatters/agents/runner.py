@@ -113,6 +113,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     raise ValueError("run_training needs a workdir")
   if len(set(workdirs)) != size:
     raise ValueError("a population's workdirs must differ, got %s" % workdirs)
+  experiment.physics_impl(spec, size)  # a bad backend fails before anything is written
   specs = [dataclasses.replace(spec, seed=spec.seed + k) for k in range(size)]
   for k, w in enumerate(workdirs):
     os.makedirs(w, exist_ok=True)

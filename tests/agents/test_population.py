@@ -146,3 +146,18 @@ def test_populations_run_jax_physics():
     experiment.physics_impl(experiment.Spec(physics="bullet"))
   # An older workdir's experiment.json (no physics field) reads as 'auto'.
   assert experiment.Spec.from_dict({"task": "lift"}).physics == "auto"
+
+
+def test_train_agent_refuses_bad_population_flags_before_writing(tmp_path):
+  import subprocess  # pylint: disable=g-import-not-at-top
+  import sys  # pylint: disable=g-import-not-at-top
+  from tests.agents.test_end_to_end import ROOT  # pylint: disable=g-import-not-at-top
+  env = dict(os.environ, JAX_PLATFORMS="cpu")
+  for flags, message in (
+      (["--physics=warp", "--workdir=%s/s{seed}" % tmp_path], "cannot run MuJoCo Warp"),
+      (["--workdir=%s/plain" % tmp_path], "needs a {seed} field")):
+    proc = subprocess.run([sys.executable, "experiments/train_agent.py", "--task=lift",
+                           "--num_seeds=2", "--total_env_steps=1"] + flags, cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=200)
+    assert proc.returncode != 0 and message in proc.stderr, proc.stderr[-2000:]
+  assert os.listdir(tmp_path) == []
