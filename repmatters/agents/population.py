@@ -2,8 +2,9 @@
 
 Every leaf of the population's TrainState has a leading member axis [P, ...]; `init`, `chunk`
 and `evaluate` are the single program's functions under `jax.vmap`, so P seeds of a condition
-share each kernel launch (the single program at 256 envs leaves most of a GPU idle). Member k
-started from key k is the run a single trainer makes from that key.
+share each kernel launch instead of running as P processes (what that saves on a GPU:
+experiments/benchmark_agent.py). Member k started from key k is the run a single trainer makes
+from that key. Physics: JAX only (experiment.physics_impl).
 
     population = make_population(make_train(config, env), size=3)
     state = population.init(jnp.stack([jax.random.PRNGKey(s) for s in seeds]))
