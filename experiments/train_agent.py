@@ -101,8 +101,7 @@ def main(argv):
       spec_from_flags(), workdirs_from_flags(), FLAGS.total_env_steps,
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
-      save_replay=FLAGS.save_replay,
-      num_devices=FLAGS.num_devices if FLAGS.num_seeds == 1 else 1)
+      save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices)
   print(json.dumps(summary, indent=1, sort_keys=True))
 
 
