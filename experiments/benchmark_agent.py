@@ -54,11 +54,13 @@ def measure(trainer, size: int, chunks: int) -> dict:
   compiled = program.chunk.lower(state).compile()
   compile_s = time.perf_counter() - t0
   # Warm-up chunks until the learner runs in every member (the replay has min_replay_steps).
+  # learner_active (not num_updates) also ends the warm-up of updates_per_iteration=0, the
+  # acting-only program whose time, beside the full one's, splits a chunk into acting and learning.
   warmup = 0
   while True:
-    state, _ = compiled(state)
+    state, metrics = compiled(state)
     warmup += 1
-    if int(jnp.min(state.learner.num_updates)) > 0 or warmup >= 50:
+    if float(jnp.min(metrics["learner_active"][..., -1])) > 0 or warmup >= 50:
       break
   jax.block_until_ready(state)
   steps0, updates0 = first(state.env_steps), first(state.learner.num_updates)

@@ -33,3 +33,19 @@ def test_benchmark_refuses_bad_sizes():
                          "--task=point_mass"], cwd=ROOT, capture_output=True, text=True,
                         timeout=200, env=dict(os.environ, JAX_PLATFORMS="cpu"))
   assert proc.returncode != 0 and "must be >= 1" in proc.stderr
+
+
+def test_benchmark_acting_only_program_ends_its_warm_up(tmp_path):
+  """updates_per_iteration=0 (acting alone) warms up as the full program does, not 50 chunks."""
+  out_json = str(tmp_path / "bench.jsonl")
+  flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
+  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1",
+                         "--chunks=1", "--json_out=" + out_json] + flags
+                        + ["--override=updates_per_iteration=0"], cwd=ROOT,
+                        env=dict(os.environ, JAX_PLATFORMS="cpu"), capture_output=True,
+                        text=True, timeout=400)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+  with open(out_json) as f:
+    (row,) = [json.loads(line) for line in f]
+  assert row["updates_per_s"] == 0 and row["env_steps_per_s"] > 0
+  assert 1 <= row["warmup_chunks"] < 50
