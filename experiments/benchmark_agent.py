@@ -2,9 +2,9 @@
 
   python experiments/benchmark_agent.py --task=lift --num_seeds=1,2,4,8 --chunks=3
 
-For each population size P (train_agent --num_seeds=P: P seeds vmapped in one program) the
-training program is compiled, run for one warm-up chunk (replay warm-up included, so the
-learner runs in the timed chunks) and then `--chunks` timed chunks. Reports per member and in
+For each population size P (train_agent --num_seeds=P: P seeds in one program, their envs
+stepped as one batch) the training program is compiled, run for warm-up chunks (until the
+replay is warm and the learner runs) and then `--chunks` timed chunks. Reports per member and in
 all (P x per member) env-steps/s and updates/s, compile time and peak GPU memory. No
 checkpoints, no logging: the figures are the program's own.
 """
@@ -29,7 +29,7 @@ _CHUNKS = flags.DEFINE_integer("chunks", 3, "timed chunks per population size")
 _OVERRIDE = flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
 _EPISODE_LENGTH = flags.DEFINE_integer("episode_length", 0, "episode length (0: the env's)")
 _PHYSICS = flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
-                             "MJX backend (populations run JAX physics under auto)")
+                             "MJX backend (auto: MuJoCo Warp on a GPU where warp-lang imports)")
 _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
 
 
@@ -91,14 +91,9 @@ def main(_):
   print("%9s %14s %18s %12s %18s %10s %8s %8s" % ("num_seeds", "env-steps/s", "per member",
                                                   "updates/s", "per member", "compile s", "GiB",
                                                   "physics"))
-  trainers = {}
+  config, env, inputs = experiment.build(spec)
+  trainer = train_lib.make_train(config, env, inputs)
   for size in sizes:
-    # The plain program and a population may run different physics (experiment.physics_impl).
-    impl = experiment.physics_impl(spec, size) if spec.task != "point_mass" else "-"
-    if impl not in trainers:
-      config, env, inputs = experiment.build(spec, population_size=size)
-      trainers[impl] = train_lib.make_train(config, env, inputs)
-    trainer = trainers[impl]
     r = measure(trainer, size, _CHUNKS.value)
     r.update(task=spec.task, overrides=list(spec.overrides),
              physics=getattr(trainer.env, "impl", None),

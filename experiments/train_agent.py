@@ -53,10 +53,10 @@ flags.DEFINE_bool("save_replay", True, "checkpoint the replay contents (else ref
 flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
 flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
-                  "MJX backend: auto is MuJoCo Warp on a GPU where warp-lang imports (JAX "
-                  "physics for --num_seeds > 1), else JAX")
+                  "MJX backend: auto is MuJoCo Warp on a GPU where warp-lang imports, else JAX")
 flags.DEFINE_integer("num_seeds", 1, "train seeds --seed .. --seed+N-1 together as one vmapped "
-                     "program on one device (--workdir must contain {seed}: one workdir per seed)")
+                     "program on one device, their envs stepped as one batch (--workdir must contain "
+                     "{seed}: one workdir per seed)")
 
 
 def spec_from_flags() -> experiment.Spec:
@@ -86,10 +86,6 @@ def workdirs_from_flags():
   if FLAGS.num_devices > 1:
     raise app.UsageError("--num_seeds > 1 trains on one device; drop --num_devices=%d"
                          % FLAGS.num_devices)
-  try:
-    experiment.physics_impl(spec_from_flags(), FLAGS.num_seeds)
-  except ValueError as e:
-    raise app.UsageError(str(e)) from e
   return [workdir_from_flags(k) for k in range(FLAGS.num_seeds)]
 
 

@@ -73,24 +73,17 @@ def default_cameras(spec: Spec) -> Tuple[str, ...]:
 PHYSICS = ("auto", "jax", "warp")
 
 
-def physics_impl(spec: Spec, population_size: int = 1) -> str:
-  """The MJX backend to build: the spec's, except that a population (several seeds vmapped,
-  population.py) runs JAX physics under 'auto', since MuJoCo Warp's calls do not batch over a
-  second axis (its contact and constraint pools are shared by all worlds of one call)."""
+def physics_impl(spec: Spec) -> str:
+  """The MJX backend to build ('auto': the env picks MuJoCo Warp on a GPU, else JAX), for one
+  seed or a population (population.py steps all members' worlds as one flat batch)."""
   if spec.physics not in PHYSICS:
     raise ValueError("physics must be one of %s, got %r" % (PHYSICS, spec.physics))
-  if population_size > 1:
-    if spec.physics == "warp":
-      raise ValueError("a population (%d seeds) cannot run MuJoCo Warp physics (its calls do "
-                       "not batch over seeds); use physics 'jax' or 'auto', or one seed"
-                       % population_size)
-    return "jax"
   return spec.physics
 
 
-def make_env(spec: Spec, with_cameras: Optional[bool] = None, population_size: int = 1):
+def make_env(spec: Spec, with_cameras: Optional[bool] = None):
   """The single env of the spec ('point_mass' or a repmatters.sim domain)."""
-  impl = physics_impl(spec, population_size)
+  impl = physics_impl(spec)
   with_cameras = needs_cameras(spec) if with_cameras is None else with_cameras
   if spec.task == "point_mass":
     kwargs = {"image_size": spec.image_size if with_cameras else 0}
@@ -124,12 +117,10 @@ def make_config(spec: Spec) -> Config:
   return config
 
 
-def build(spec: Spec, with_cameras: Optional[bool] = None,
-          population_size: int = 1) -> Tuple[Config, Any, AgentInputs]:
-  """(config, env, inputs) of a spec; representation pieces are loaded when asked for.
-  population_size > 1: the env of a population's members (physics_impl)."""
+def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any, AgentInputs]:
+  """(config, env, inputs) of a spec; representation pieces are loaded when asked for."""
   config = make_config(spec)
-  env = make_env(spec, with_cameras, population_size)
+  env = make_env(spec, with_cameras)
   embed = None
   if config.inputs == "embedding":
     if not spec.representation_dir:

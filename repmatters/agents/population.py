@@ -1,19 +1,21 @@
 """Several seeds of one training program as one jitted program (a population).
 
-Every leaf of the population's TrainState has a leading member axis [P, ...]; `init`, `chunk`
-and `evaluate` are the single program's functions under `jax.vmap`, so P seeds of a condition
-share each kernel launch instead of running as P processes (what that saves on a GPU:
-experiments/benchmark_agent.py). Member k started from key k is the run a single trainer makes
-from that key. Physics: JAX only (experiment.physics_impl).
+`make_population(trainer, P)` rebuilds the trainer's program with `members=P`
+(train.make_train): the learner, replay and scheduler of every member run under `jax.vmap`,
+and the envs of all members step as one flat batch of P x N worlds, so P seeds of a condition
+share each kernel launch instead of running as P processes, with JAX or MuJoCo Warp physics
+(MuJoCo Warp's calls do not batch over a second axis; one flat batch is what it steps anyway).
+What that saves on a GPU: experiments/benchmark_agent.py. Member k started from key k is the
+run a single trainer makes from that key.
 
     population = make_population(make_train(config, env), size=3)
     state = population.init(jnp.stack([jax.random.PRNGKey(s) for s in seeds]))
     state, metrics = population.chunk(state)        # metrics leaves [P, iterations, ...]
-    one = member(state, 0)                          # a single run's TrainState
+    one = member_state(population, state, 0)        # a single run's TrainState
+    state = stack_states(population, [one, ...])    # back (e.g. from checkpoints)
 """
 
-import dataclasses
-from typing import Any, Optional, Sequence
+from typing import Any, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -25,41 +27,42 @@ def make_population(trainer: train_lib.Trainer, size: int) -> train_lib.Trainer:
   """The trainer's program over `size` members; init takes keys [P, 2]."""
   if size < 1:
     raise ValueError("a population needs at least one member, got size=%d" % size)
-  if trainer.init_fn is None or trainer.chunk_fn is None or trainer.evaluate_fn is None:
-    raise ValueError("make_population needs a trainer from train.make_train (un-jitted "
-                     "init_fn / chunk_fn / evaluate_fn), not an already batched or sharded one")
-  jit_init = jax.jit(jax.vmap(trainer.init_fn))
-
-  def init(keys: jax.Array) -> train_lib.TrainState:
-    if keys.shape[0] != size:
-      raise ValueError("population of %d members got %d keys" % (size, keys.shape[0]))
-    # Committed to the device, as restored checkpoints are, so `chunk` compiles once for both.
-    return jax.device_put(jit_init(keys), jax.devices()[0])
-
-  def evaluate(policy_params: Any, normalizer: Any, keys: jax.Array,
-               num_envs_per_task: int = trainer.config.eval_envs,
-               tasks: Optional[Sequence[int]] = None, record_frames: bool = False,
-               sample_actions: bool = False, q_table: Optional[jax.Array] = None):
-    """Trainer.evaluate of every member (its params, normalizer, key and q_table [P, ...])."""
-    def one(params, norm, key, table):
-      return trainer.evaluate_fn(params, norm, key, num_envs_per_task=num_envs_per_task,
-                                 tasks=tasks, record_frames=record_frames,
-                                 sample_actions=sample_actions, q_table=table)
-    return jax.vmap(one)(policy_params, normalizer, keys, q_table)
-
-  return dataclasses.replace(
-      trainer, init=init, chunk=jax.jit(jax.vmap(trainer.chunk_fn), donate_argnums=0),
-      evaluate=jax.jit(evaluate, static_argnames=("num_envs_per_task", "tasks",
-                                                  "record_frames", "sample_actions")),
-      init_fn=None, chunk_fn=None, evaluate_fn=None)
+  if trainer.members:
+    raise ValueError("make_population needs a plain trainer from train.make_train, not a "
+                     "population of %d" % trainer.members)
+  return train_lib.make_train(trainer.config, trainer.env, trainer.inputs, members=size)
 
 
 def member(tree: Any, k: int) -> Any:
-  """Member k of a population pytree (leading axis dropped)."""
+  """Member k of a population pytree with a leading member axis (metrics, results)."""
   return jax.tree.map(lambda x: x[k], tree)
 
 
-def stack(trees: Sequence[Any]) -> Any:
-  """Members -> a population pytree (leading member axis), on the default device."""
-  stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
-  return jax.device_put(stacked, jax.devices()[0])
+def _is_world_leaf(x: Any, rows: int) -> bool:
+  # MuJoCo Warp's Data keeps some buffers shared by all worlds (its contact pool): scratch that
+  # the next physics step recomputes, with a leading axis that is not the worlds'.
+  return x.ndim > 0 and x.shape[0] == rows
+
+
+def member_state(population: train_lib.Trainer, state: train_lib.TrainState,
+                 k: int) -> train_lib.TrainState:
+  """Member k's TrainState, as the plain program of its seed holds it (its N envs' worlds)."""
+  n = population.config.num_envs
+  rows = population.members * n
+  env_state = jax.tree.map(lambda x: x[k * n:(k + 1) * n] if _is_world_leaf(x, rows) else x,
+                           state.env_state)
+  return member(state.replace(env_state=None), k).replace(env_state=env_state)
+
+
+def stack_states(population: train_lib.Trainer,
+                 states: Sequence[train_lib.TrainState]) -> train_lib.TrainState:
+  """Members' TrainStates (e.g. restored checkpoints) -> the population's, on the device."""
+  if len(states) != population.members:
+    raise ValueError("a population of %d members got %d states"
+                     % (population.members, len(states)))
+  n = population.config.num_envs
+  env_state = jax.tree.map(
+      lambda *xs: jnp.concatenate(xs) if _is_world_leaf(xs[0], n) else xs[0],
+      *[s.env_state for s in states])
+  rest = jax.tree.map(lambda *xs: jnp.stack(xs), *[s.replace(env_state=None) for s in states])
+  return jax.device_put(rest.replace(env_state=env_state), jax.devices()[0])

@@ -113,7 +113,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     raise ValueError("run_training needs a workdir")
   if len(set(workdirs)) != size:
     raise ValueError("a population's workdirs must differ, got %s" % workdirs)
-  experiment.physics_impl(spec, size)  # a bad backend fails before anything is written
+  experiment.physics_impl(spec)  # a bad backend fails before anything is written
   specs = [dataclasses.replace(spec, seed=spec.seed + k) for k in range(size)]
   for k, w in enumerate(workdirs):
     os.makedirs(w, exist_ok=True)
@@ -129,7 +129,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                       w, stored.to_dict(), specs[k].to_dict())
       specs[k] = stored
     experiment.write_spec(w, specs[k])
-  config, env, inputs = experiment.build(specs[0], population_size=size)
+  config, env, inputs = experiment.build(specs[0])
   if size > 1:
     if num_devices not in (None, 0, 1):
       raise ValueError("a population (%d workdirs) runs on one device, got num_devices=%d"
@@ -138,10 +138,11 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     single = train_lib.make_train(config, env, inputs)
     trainer = population.make_population(single, size)
     view = population.member
+    view_state = lambda tree, k: population.member_state(trainer, tree, k)
   else:
     num_devices = sharding.resolve_num_devices(num_devices)
     trainer = single = sharding.make_sharded_train(config, env, inputs, num_devices)
-    view = lambda tree, k: tree
+    view = view_state = lambda tree, k: tree
   checkpointers = [Checkpointer(os.path.join(w, CHECKPOINT_DIR), save_replay=save_replay)
                    for w in workdirs]
   keys = [jax.random.PRNGKey(s.seed) for s in specs]
@@ -159,7 +160,8 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     if len(set(steps)) > 1:
       raise ValueError("the members' checkpoints are at different env steps %s (%s)"
                        % (steps, workdirs))
-    state = restored[0][0] if size == 1 else population.stack([s for s, _ in restored])
+    state = restored[0][0] if size == 1 else population.stack_states(
+        trainer, [s for s, _ in restored])
     if num_devices > 1:
       state = sharding.shard_state(state, sharding.make_mesh(num_devices))
     wall_offset = float(restored[0][1].get("wall_clock_s", 0.0))
@@ -183,7 +185,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
 
   def save():
     for k, c in enumerate(checkpointers):
-      c.save(env_steps(), view(state, k), _meta(trainer, specs[k], env_steps(), elapsed()))
+      c.save(env_steps(), view_state(state, k), _meta(trainer, specs[k], env_steps(), elapsed()))
 
   try:
     while env_steps() < total_env_steps:

@@ -88,6 +88,11 @@ class Trainer:
   init_fn: Optional[Callable[[jax.Array], TrainState]] = None  # un-jitted init
   chunk_fn: Optional[Callable[[TrainState], Tuple[TrainState, Dict[str, jax.Array]]]] = None
   evaluate_fn: Optional[Callable[..., Dict[str, jax.Array]]] = None  # un-jitted evaluate
+  # 0: the plain program. P > 0: a population of P members (population.py): every TrainState
+  # leaf has a leading member axis [P, ...] except env_state, one flat batch of P x N worlds
+  # (member k's envs are rows k * N .. (k + 1) * N - 1), so that physics steps all worlds in one
+  # call, as MuJoCo Warp requires; metrics leaves are [P, iterations, ...].
+  members: int = 0
 
   @property
   def task_names(self) -> Tuple[str, ...]:
@@ -103,13 +108,22 @@ class Trainer:
 
 
 def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
-               mesh: Optional[jax.sharding.Mesh] = None) -> Trainer:
+               mesh: Optional[jax.sharding.Mesh] = None, members: int = 0) -> Trainer:
   """Builds the jitted training program of `config` on a single (unbatched) env.
 
   With a `mesh` of several devices (axis 'batch', see sharding.py) each device samples its share
   of the learner batch from its own envs' replay and the batch is constrained to be sharded
   along 'batch'; without one (or with one device) nothing changes.
+
+  members=P > 0 builds a population of P independent runs in one program (population.py; see
+  Trainer.members): `init` takes keys [P, 2], and member k is the run the plain program makes
+  from key k. The learner, replay and scheduler are vmapped over members; the envs of all
+  members step as one flat batch.
   """
+  if members < 0:
+    raise ValueError("members must be >= 0, got %d" % members)
+  if members and mesh is not None and mesh.size > 1:
+    raise ValueError("a population runs on one device")
   episode_length = env_episode_length(env, config.episode_length)
   config = config.replace(episode_length=episode_length)
   inputs = inputs if inputs is not None else make_inputs(config, env)
@@ -125,21 +139,37 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   sequence_steps = config.sequence_length + 1
   min_slots = max(sequence_steps, -(-config.min_replay_steps // num_envs))
 
+  per_member = jax.vmap if members else (lambda f: f)
+  num_worlds = num_envs * max(members, 1)
+
+  def world_keys(key):
+    """Reset keys of one member's N envs (keys [P, 2] -> [P * N, 2] for a population)."""
+    if not members:
+      return jax.random.split(key, num_envs)
+    return jax.vmap(lambda k: jax.random.split(k, num_envs))(key).reshape(num_worlds, -1)
+
+  def by_member(x):
+    """[P * N, ...] -> [P, N, ...] (a population's world leaves; identity for the plain one)."""
+    return x.reshape((members, num_envs) + x.shape[1:]) if members else x
+
+  def by_world(x):
+    return x.reshape((num_worlds,) + x.shape[2:]) if members else x
+
   def env_step(env_state, action, key):
-    """Steps all envs; finished ones restart. Returns (stepped, next) states."""
-    stepped = env_step_fn(env_state, action)
+    """Steps all envs (action [(P,) N, A]); finished ones restart. Returns (stepped, next)."""
+    stepped = env_step_fn(env_state, by_world(action))
     done = (stepped.done > 0.5) | jnp.isnan(stepped.done)
 
     def restart(s):
-      fresh = env_reset(jax.random.split(key, num_envs))
+      fresh = env_reset(world_keys(key))
       return tree_select(done, fresh, s)
 
     return stepped, jax.lax.cond(jnp.any(done), restart, lambda s: s, stepped)
 
-  def init(key: jax.Array) -> TrainState:
-    env_key, learner_key, sched_key, key = jax.random.split(key, 4)
-    env_state = env_reset(jax.random.split(env_key, num_envs))
-    agent_obs = _sanitize(observe(env_state.obs))
+  def observe_members(obs):
+    return jax.tree.map(by_member, _sanitize(observe(obs)))
+
+  def init_member(learner_key, sched_key, key, agent_obs):
     example_obs = jax.tree.map(lambda x: x[0], agent_obs)
     learner_state = learner.init(learner_key, example_obs)
     example_step = {
@@ -149,10 +179,9 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
         "rewards": jnp.zeros((num_envs, num_tasks), jnp.float32),
         "done": jnp.zeros((num_envs,), jnp.float32),
     }
-    return TrainState(
+    return dict(
         learner=learner_state,
         replay=replay_lib.init(example_step, config.replay_capacity, num_envs),
-        env_state=env_state,
         agent_obs=agent_obs,
         scheduler=scheduler.init(sched_key, num_envs),
         episodes=EpisodeTracker(returns=jnp.zeros((num_envs, num_tasks), jnp.float32),
@@ -161,21 +190,27 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
         env_steps=jnp.int32(0),
         iterations=jnp.int32(0))
 
-  def act_step(carry, key):
-    params, norm, env_state, agent_obs, sched, tracker = carry
+  def init(key: jax.Array) -> TrainState:
+    """key [2] (a population: keys [P, 2], one per member)."""
+    env_key, learner_key, sched_key, key = per_member(lambda k: tuple(jax.random.split(k, 4)))(key)
+    env_state = env_reset(world_keys(env_key))
+    agent_obs = observe_members(env_state.obs)
+    parts = per_member(init_member)(learner_key, sched_key, key, agent_obs)
+    return TrainState(env_state=env_state, **parts)
+
+  def act_member(params, norm, agent_obs, intention, key):
     action_key, reset_key, sched_key = jax.random.split(key, 3)
     mean, std = learner.policy_apply(params, norm, agent_obs)  # [N, K, A]
-    mean = _select_head(mean, sched.intention)  # [N, A]
-    std = _select_head(std, sched.intention)
+    mean = _select_head(mean, intention)  # [N, A]
+    std = _select_head(std, intention)
     action = mean + std * jax.random.normal(action_key, mean.shape)
     log_prob = gaussian_log_prob(mean, std, action)  # [N]
-    stepped, next_state = env_step(env_state, jnp.clip(action, -1.0, 1.0), reset_key)
-    rewards = jnp.nan_to_num(task_rewards(stepped).astype(jnp.float32))  # [N, K]
-    done = jnp.where(jnp.isnan(stepped.done), 1.0, stepped.done).astype(jnp.float32)
-    success = jnp.nan_to_num(stepped.info["success"].astype(jnp.float32))
-    next_sched = scheduler.update(sched, sched_key, rewards, done)
+    return action, log_prob, reset_key, sched_key
 
-    # Episode statistics.
+  def record_member(sched, tracker, sched_key, agent_obs, action, log_prob, rewards, done,
+                    success):
+    """One member's scheduler step, episode statistics and transition after an env step."""
+    next_sched = scheduler.update(sched, sched_key, rewards, done)
     ended = done > 0.5
     returns = tracker.returns + rewards
     success_any = jnp.maximum(tracker.success_any, success)
@@ -194,9 +229,21 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
                              success_any=jnp.where(ended, 0.0, success_any))
     transition = {"obs": agent_obs, "action": action, "log_prob": log_prob, "rewards": rewards,
                   "done": done}
-    next_obs = _sanitize(observe(next_state.obs))
+    return next_sched, tracker, transition, episode_stats, jnp.mean(rewards, axis=0)
+
+  def act_step(carry, key):
+    params, norm, env_state, agent_obs, sched, tracker = carry
+    action, log_prob, reset_key, sched_key = per_member(act_member)(
+        params, norm, agent_obs, sched.intention, key)
+    stepped, next_state = env_step(env_state, jnp.clip(action, -1.0, 1.0), reset_key)
+    rewards = by_member(jnp.nan_to_num(task_rewards(stepped).astype(jnp.float32)))  # [N, K]
+    done = by_member(jnp.where(jnp.isnan(stepped.done), 1.0, stepped.done).astype(jnp.float32))
+    success = by_member(jnp.nan_to_num(stepped.info["success"].astype(jnp.float32)))
+    next_sched, tracker, transition, episode_stats, mean_rewards = per_member(record_member)(
+        sched, tracker, sched_key, agent_obs, action, log_prob, rewards, done, success)
+    next_obs = observe_members(next_state.obs)
     carry = (params, norm, next_state, next_obs, next_sched, tracker)
-    return carry, (transition, episode_stats, jnp.mean(rewards, axis=0))
+    return carry, (transition, episode_stats, mean_rewards)
 
   def learn(learner_state, replay, key):
     """U updates if the replay is warm, else none (same output structure)."""
@@ -228,34 +275,48 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     stats["learner_active"] = ready.astype(jnp.float32)
     return state, stats
 
-  def iteration(state: TrainState, _):
-    key, act_key, learn_key = jax.random.split(state.key, 3)
-    ls = state.learner
-    carry = (ls.policy_params, ls.normalizer, state.env_state, state.agent_obs, state.scheduler,
-             state.episodes)
-    carry, (transitions, ep_stats, mean_rewards) = jax.lax.scan(
-        act_step, carry, jax.random.split(act_key, config.unroll_length))
-    _, _, env_state, agent_obs, sched, tracker = carry
-    norm = ls.normalizer
+  def learn_member(learner_state, replay, transitions, ep_stats, mean_rewards, sched,
+                   env_steps, key):
+    """One member's replay insert, learner updates and metrics after its unroll."""
+    norm = learner_state.normalizer
     if config.normalize_observations:
       norm = normalizer_lib.update(norm, transitions["obs"])
-    replay = replay_lib.insert(state.replay, transitions)
-    learner_state, learner_stats = learn(ls.replace(normalizer=norm), replay, learn_key)
+    replay = replay_lib.insert(replay, transitions)
+    learner_state, learner_stats = learn(learner_state.replace(normalizer=norm), replay, key)
     metrics = jax.tree.map(lambda x: jnp.sum(x, axis=0), ep_stats)
     metrics["step_reward"] = jnp.mean(mean_rewards, axis=0)  # [K]
     metrics.update(learner_stats)
     metrics.update(scheduler.metrics(sched))
-    env_steps = state.env_steps + config.unroll_length * num_envs
+    env_steps = env_steps + config.unroll_length * num_envs
     metrics["env_steps"] = env_steps
     metrics["num_updates"] = learner_state.num_updates
     metrics["replay_steps"] = replay.size * num_envs
+    return learner_state, replay, env_steps, metrics
+
+  time_major = (lambda x: jnp.swapaxes(x, 0, 1)) if members else (lambda x: x)
+
+  def iteration(state: TrainState, _):
+    key, act_key, learn_key = per_member(lambda k: tuple(jax.random.split(k, 3)))(state.key)
+    ls = state.learner
+    carry = (ls.policy_params, ls.normalizer, state.env_state, state.agent_obs, state.scheduler,
+             state.episodes)
+    unroll_keys = per_member(lambda k: jax.random.split(k, config.unroll_length))(act_key)
+    carry, (transitions, ep_stats, mean_rewards) = jax.lax.scan(
+        act_step, carry, time_major(unroll_keys))
+    _, _, env_state, agent_obs, sched, tracker = carry
+    # Scan outputs are [T, P, ...] in a population; each member's learner reads [T, ...].
+    transitions, ep_stats, mean_rewards = jax.tree.map(time_major,
+                                                       (transitions, ep_stats, mean_rewards))
+    learner_state, replay, env_steps, metrics = per_member(learn_member)(
+        ls, state.replay, transitions, ep_stats, mean_rewards, sched, state.env_steps, learn_key)
     new_state = TrainState(learner=learner_state, replay=replay, env_state=env_state,
                            agent_obs=agent_obs, scheduler=sched, episodes=tracker, key=key,
                            env_steps=env_steps, iterations=state.iterations + 1)
     return new_state, metrics
 
   def chunk(state: TrainState):
-    return jax.lax.scan(iteration, state, None, length=config.iterations_per_chunk)
+    state, metrics = jax.lax.scan(iteration, state, None, length=config.iterations_per_chunk)
+    return state, jax.tree.map(time_major, metrics)  # population: [P, iterations, ...]
 
   def evaluate(policy_params: Any, normalizer: normalizer_lib.NormalizerState, key: jax.Array,
                num_envs_per_task: int = config.eval_envs,
@@ -353,15 +414,34 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   jit_init = jax.jit(init)
 
   def committed_init(key):
+    if members and key.shape[0] != members:
+      raise ValueError("population of %d members got %d keys" % (members, key.shape[0]))
     # Commit to the device, as restored checkpoints are, so `chunk` compiles once for both.
     return jax.device_put(jit_init(key), jax.devices()[0])
+
+  static = ("num_envs_per_task", "tasks", "record_frames", "sample_actions")
+  jit_evaluate = jax.jit(evaluate, static_argnames=static)
+
+  def evaluate_members(policy_params: Any, normalizer: Any, keys: jax.Array,
+                       num_envs_per_task: int = config.eval_envs,
+                       tasks: Optional[Sequence[int]] = None, record_frames: bool = False,
+                       sample_actions: bool = False, q_table: Optional[jax.Array] = None):
+    """`evaluate` of each member in turn (its params, normalizer, key and q_table [P, ...]);
+    results [P, ...]. Member after member, since each evaluation steps its own envs."""
+    results = []
+    for k in range(members):
+      pick = lambda tree: jax.tree.map(lambda x: x[k], tree)
+      results.append(jit_evaluate(
+          pick(policy_params), pick(normalizer), keys[k], num_envs_per_task=num_envs_per_task,
+          tasks=tasks, record_frames=record_frames, sample_actions=sample_actions,
+          q_table=None if q_table is None else q_table[k]))
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *results)
 
   return Trainer(
       config=config, env=env, inputs=inputs, learner=learner, scheduler=scheduler,
       init=committed_init, chunk=jax.jit(chunk, donate_argnums=0),
-      evaluate=jax.jit(evaluate, static_argnames=("num_envs_per_task", "tasks",
-                                                  "record_frames", "sample_actions")),
-      init_fn=init, chunk_fn=chunk, evaluate_fn=evaluate)
+      evaluate=evaluate_members if members else jit_evaluate,
+      init_fn=init, chunk_fn=chunk, evaluate_fn=evaluate, members=members)
 
 
 def summarize_chunk(metrics: Dict[str, Any], task_names: Sequence[str]) -> Dict[str, float]:

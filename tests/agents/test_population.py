@@ -1,4 +1,5 @@
-"""A population (several seeds vmapped in one program) equals the single runs of its seeds."""
+"""A population (several seeds in one program, their envs one batch) equals the single runs of
+its seeds."""
 
 import csv
 import os
@@ -46,8 +47,13 @@ def test_members_equal_the_single_runs_of_their_seeds():
     single = trainer.init(jax.random.PRNGKey(seed))
     for _ in range(2):
       single, single_metrics = trainer.chunk(single)
-    _close(population.member(state, k), single)
+    _close(population.member_state(pop, state, k), single)
     _close(population.member(metrics, k), single_metrics)
+  # Checkpoints hold members; stacking them back gives the population's state.
+  restacked = population.stack_states(pop, [population.member_state(pop, state, k)
+                                            for k in range(2)])
+  _close(restacked, state)
+  assert state.env_state.obs["features"].shape[0] == 2 * 4   # one flat batch of P x N envs
   # The members differ (different seeds), and evaluation runs per member.
   first = np.asarray(jax.tree.leaves(state.learner.policy_params)[0])  # [P, ...]
   assert not np.allclose(first[0], first[1])
@@ -66,10 +72,39 @@ def test_make_population_refuses_bad_input():
   with pytest.raises(ValueError, match="at least one member"):
     population.make_population(trainer, 0)
   pop = population.make_population(trainer, 2)
-  with pytest.raises(ValueError, match="already batched"):
+  with pytest.raises(ValueError, match="not a population of 2"):
     population.make_population(pop, 2)
+  with pytest.raises(ValueError, match="got 1 states"):
+    population.stack_states(pop, [trainer.init(jax.random.PRNGKey(0))])
   with pytest.raises(ValueError, match="got 3 keys"):
     pop.init(jnp.stack([jax.random.PRNGKey(s) for s in range(3)]))
+
+
+def test_population_steps_mujoco_warp_worlds_as_one_batch():
+  """MuJoCo Warp refuses a second batch axis; the population steps P x N worlds in one call."""
+  pytest.importorskip("warp")
+  spec = experiment.Spec(task="lift", num_envs=2, episode_length=6, physics="warp",
+                         overrides=OVERRIDES[:-4] + ["unroll_length=2", "iterations_per_chunk=1",
+                                                     "min_replay_steps=8", "replay_capacity=64"])
+  config, env, inputs = experiment.build(spec)
+  assert env.impl == "warp"
+  trainer = train_lib.make_train(config, env, inputs)
+  pop = population.make_population(trainer, 2)
+  keys = jnp.stack([jax.random.PRNGKey(s) for s in (0, 1)])
+  state, _ = pop.chunk(pop.init(keys))
+  assert state.env_state.data.qpos.shape[0] == 4
+  for k in range(2):
+    single, _ = trainer.chunk(trainer.init(keys[k]))
+    got = jax.tree_util.tree_leaves_with_path(population.member_state(pop, state, k))
+    want = jax.tree.leaves(single)
+    assert len(got) == len(want)
+    for (path, x), y in zip(got, want):
+      assert x.shape == y.shape, jax.tree_util.keystr(path)
+      if "._impl." in jax.tree_util.keystr(path):
+        continue  # Warp's solver scratch: the contact pool all worlds share, indices into it
+      # MuJoCo Warp's sums over a different number of worlds round differently (2e-4 seen).
+      np.testing.assert_allclose(np.asarray(x, np.float64), np.asarray(y, np.float64),
+                                 atol=5e-3, rtol=1e-3, err_msg=jax.tree_util.keystr(path))
 
 
 def _rows(path):
@@ -135,13 +170,10 @@ def test_run_training_population_refuses_mixed_workdirs(tmp_path):
                         total_env_steps=chunk_steps, progress=False)
 
 
-def test_populations_run_jax_physics():
+def test_physics_backend_names():
   spec = experiment.Spec(task="lift")
-  assert experiment.physics_impl(spec) == "auto"          # one seed: the env resolves it
-  assert experiment.physics_impl(spec, population_size=3) == "jax"
+  assert experiment.physics_impl(spec) == "auto"          # the env resolves it
   assert experiment.physics_impl(experiment.Spec(physics="warp")) == "warp"
-  with pytest.raises(ValueError, match="cannot run MuJoCo Warp"):
-    experiment.physics_impl(experiment.Spec(physics="warp"), population_size=2)
   with pytest.raises(ValueError, match="physics must be one of"):
     experiment.physics_impl(experiment.Spec(physics="bullet"))
   # An older workdir's experiment.json (no physics field) reads as 'auto'.
@@ -154,7 +186,7 @@ def test_train_agent_refuses_bad_population_flags_before_writing(tmp_path):
   from tests.agents.test_end_to_end import ROOT  # pylint: disable=g-import-not-at-top
   env = dict(os.environ, JAX_PLATFORMS="cpu")
   for flags, message in (
-      (["--physics=warp", "--workdir=%s/s{seed}" % tmp_path], "cannot run MuJoCo Warp"),
+      (["--physics=bullet", "--workdir=%s/s{seed}" % tmp_path], "physics"),
       (["--workdir=%s/plain" % tmp_path], "needs a {seed} field")):
     proc = subprocess.run([sys.executable, "experiments/train_agent.py", "--task=lift",
                            "--num_seeds=2", "--total_env_steps=1"] + flags, cwd=ROOT, env=env,
