@@ -9,7 +9,7 @@
 #                         evals.csv), then (at once) evaluate_representation.py and
 #                         embedding_range.py;
 #   study                 a slice of the paper's studies through run_sweep.py (see the stage;
-#                         STUDY_POPULATION=1 trains each run's seeds as one vmapped program)
+#                         STUDY_POPULATION=1 trains each run's seeds as one program)
 #   popbench              benchmark_agent.py: training throughput of populations $POP_SIZES
 #   unpack                restores checkpoints (and compile caches) of an earlier visit's pack
 #                         (carried as runs/carry/)

@@ -5,8 +5,8 @@
   python experiments/run_sweep.py --list
 
 Each (run, seed) trains in its own subprocess in <root>/<sweep>/<run>/seed_<k> (with
---population, all seeds of a run train in one subprocess as one vmapped program, each still
-writing its own seed_<k> workdir). A finished run
+--population, all seeds of a run train in one subprocess as one program (a population),
+each still writing its own seed_<k> workdir). A finished run
 gets a DONE file (JSON: flags, budget, final summary) and is skipped later unless the budget
 grew; an interrupted one resumes from its checkpoint (train_agent resumes on the same workdir).
 Failures go to <root>/<sweep>/failed.json and the sweep goes on unless --stop_on_error.
@@ -110,7 +110,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
 
   parallel: jobs at once (threads, each waiting on its own train_agent subprocess); they share
   the machine's accelerator (on a GPU, CUDA MPS lets their kernels overlap).
-  population: one job per run trains all its seeds as one vmapped program
+  population: one job per run trains all its seeds as one program
   (train_agent --num_seeds), each seed still in its own workdir.
   """
   if parallel < 1:
@@ -310,7 +310,7 @@ def define_flags() -> None:
                     "computes them), run nothing")
   flags.DEFINE_bool("stop_on_error", False, "stop at the first failed run")
   flags.DEFINE_bool("population", False, "train the seeds of each run together as one "
-                    "vmapped program (train_agent --num_seeds), one job per run")
+                    "program (train_agent --num_seeds), one job per run")
   flags.DEFINE_integer("parallel", 1, "jobs at once on this machine (they share its GPU; each "
                        "gets 0.9/N of its memory unless XLA_PYTHON_CLIENT_MEM_FRACTION is set)")
 

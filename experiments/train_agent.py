@@ -9,8 +9,9 @@ Rerunning with the same workdir resumes from the newest checkpoint. `--override 
 sets any field of repmatters.agents.config.Config (e.g. --override=batch_size=256).
 `--num_devices=N` shards envs, replay and learner batch over N local devices (default: all; 1 is
 the single-device program); num_envs and batch_size must be multiples of N. `--num_seeds=P`
-trains seeds --seed .. --seed+P-1 as one vmapped program on one device
-(repmatters.agents.population: the P seeds share every kernel launch), each seed logging and
+trains seeds --seed .. --seed+P-1 as one program on one device
+(repmatters.agents.population: the P seeds share every kernel launch, their envs one batch
+of P x num_envs worlds), each seed logging and
 checkpointing in its own workdir (`--workdir=runs/lift_seed{seed}`). In a multi-host job
 (JAX_COORDINATOR_ADDRESS + JAX_NUM_PROCESSES + JAX_PROCESS_ID, or SLURM / Open MPI with several
 tasks) jax.distributed.initialize() runs first and the devices of every host are used.
@@ -54,9 +55,9 @@ flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
 flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
                   "MJX backend: auto is MuJoCo Warp on a GPU where warp-lang imports, else JAX")
-flags.DEFINE_integer("num_seeds", 1, "train seeds --seed .. --seed+N-1 together as one vmapped "
-                     "program on one device, their envs stepped as one batch (--workdir must contain "
-                     "{seed}: one workdir per seed)")
+flags.DEFINE_integer("num_seeds", 1, "train seeds --seed .. --seed+N-1 together as one "
+                     "program on one device, their envs stepped as one batch (--workdir must "
+                     "contain {seed}: one workdir per seed)")
 
 
 def spec_from_flags() -> experiment.Spec:
