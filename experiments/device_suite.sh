@@ -11,6 +11,7 @@
 #   study                 a slice of the paper's studies through run_sweep.py (see the stage;
 #                         STUDY_POPULATION=1 trains each run's seeds as one program)
 #   popbench              benchmark_agent.py: training throughput of populations $POP_SIZES
+#   learnerbench          benchmark_learner.py: the learner update alone ($LB_TASKS heads)
 #   unpack                restores checkpoints (and compile caches) of an earlier visit's pack
 #                         (carried as runs/carry/)
 #   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz,
@@ -48,6 +49,8 @@ fi
 rep_workdir() { local opts=""; [[ $1 == *:* ]] && opts=_$(echo "${1#*:}" | tr -d '=.' | tr ',' '_')
                 echo "rep_${1%%:*}$opts"; }
 rep_flags() { [[ $1 == *:* ]] && echo "${1#*:}" | tr ',' '\n' | sed 's/^/--/' | tr '\n' ' '; true; }
+# Lines that drown a stage's table: module load times, MuJoCo Warp's solver-iteration warnings.
+WARP_NOISE="^Module|took .* ms|iterations limit reached|To disable the print warning"
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 run_stage() {
   local stage=$1 pids
@@ -116,7 +119,13 @@ run_stage() {
       XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout ${POP_TIMEOUT:-400} \
         python3 experiments/benchmark_agent.py --task=${POP_TASK:-lift} --num_seeds=${POP_SIZES:-1,4} \
         --chunks=${POP_CHUNKS:-2} --override=updates_per_iteration=${UPDATES:-32} \
-        --json_out="$OUT/bench_agent.jsonl" ${POP_FLAGS:-} 2>&1 | grep -v -E "^Module|took .* ms" | tail -8 ;;
+        --json_out="$OUT/bench_agent.jsonl" ${POP_FLAGS:-} 2>&1 | grep -v -E "$WARP_NOISE" | tail -8 ;;
+    learnerbench)
+      # The learner update alone per head count K and E-step sample count ($LB_TASKS, $LB_SAMPLES).
+      XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout ${LB_TIMEOUT:-300} \
+        python3 experiments/benchmark_learner.py --task=${POP_TASK:-lift} \
+        --num_tasks=${LB_TASKS:-0,5,33} --num_samples=${LB_SAMPLES:-20} \
+        --json_out="$OUT/bench_learner.jsonl" ${LB_FLAGS:-} 2>&1 | grep -v -E "$WARP_NOISE" | tail -12 ;;
     dataset)
       timeout ${DS_TIMEOUT:-200} python3 experiments/generate_dataset.py --out_dir="$RUNS/dataset" \
         --num_episodes=${DS_EPISODES:-300} --num_envs=${DS_ENVS:-300} --preview_frames=0 \

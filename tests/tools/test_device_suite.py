@@ -1,5 +1,6 @@
 """experiments/device_suite.sh: caches and checkpoints travel between visits; REP_MODELS items."""
 
+import json
 import os
 import subprocess
 import sys
@@ -141,3 +142,19 @@ def test_unpack_restores_several_carried_dirs(tmp_path):
   assert proc.returncode == 0, proc.stdout + proc.stderr
   assert (runs / "rep_monet/checkpoints/7/state").read_text() == "bytes"
   assert (runs / "agent_lift/checkpoints/9/state").read_text() == "bytes"
+
+
+def test_learnerbench_stage_writes_a_row_per_head_count(tmp_path):
+  flags = ("--updates_per_call=1 --calls=1 --override=batch_size=4 "
+           "--override=policy_torso_size=8 --override=critic_torso_size=8 "
+           "--override=policy_head_size=8 --override=critic_head_size=8")
+  env = dict(os.environ, RUNS=str(tmp_path / "runs"), OUT=str(tmp_path / "out"),
+             STAGES="learnerbench", POP_TASK="point_mass", LB_TASKS="0,4", LB_SAMPLES="2",
+             LB_FLAGS=flags, JAX_PLATFORMS="cpu")
+  env.pop("JAX_COMPILATION_CACHE_DIR", None)
+  proc = subprocess.run(["bash", SUITE], cwd=ROOT, env=env, capture_output=True, text=True,
+                        timeout=300)
+  assert proc.returncode == 0, proc.stderr[-2000:]
+  with open(tmp_path / "out" / "bench_learner.jsonl") as f:
+    rows = [json.loads(line) for line in f]
+  assert [r["num_tasks"] for r in rows] == [3, 4] and "ms/update" in proc.stdout
