@@ -4,13 +4,16 @@
 
 Runs one episode per env with the mean action of each task's policy (the main task first),
 prints and writes JSON (default <workdir>/eval_<env_steps>.json) with the success rate and the
-mean return per task; --gif saves the cameras of one main-task episode. --scheduled runs the
+mean return per task (and each task's success at every step, `success_by_step`); --gif saves
+the cameras of one main-task episode, --plot draws the success by step. --scheduled runs the
 main task's episodes through the learned SAC-Q table instead (greedy intention per segment).
 """
 
 import repmatters  # noqa: F401  (sets XLA flags before jax is imported)
 
+import copy
 import json
+import os
 
 from absl import app, flags
 
@@ -28,7 +31,31 @@ flags.DEFINE_bool("sample_actions", False,
 flags.DEFINE_bool("scheduled", False,
                   "run the main task's episodes as SAC-Q acts: each segment's intention is the "
                   "one the checkpoint's scheduler table rates best given those run before")
+flags.DEFINE_string("plot", "", "write a PNG of the main-task success at every step here")
 flags.mark_flag_as_required("workdir")
+
+
+def plot_success_by_step(out, path: str) -> None:
+  """Fraction of episodes with main-task success at each step, one line per evaluated policy."""
+  import matplotlib  # pylint: disable=g-import-not-at-top
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
+  fig, ax = plt.subplots(figsize=(7, 3.2))
+  for name, task in out["tasks"].items():
+    label = ("scheduled by the SAC-Q table" if out["intentions"] == "scheduled"
+             else "%s policy" % name)
+    ax.plot(task["success_by_step"], label="%s (%s actions)" % (label, out["actions"]))
+  ax.set_xlabel("episode step")
+  ax.set_ylabel("%s success (fraction of %d envs)" % (out.get("main_task", "main-task"),
+                                                      out["num_envs_per_task"]))
+  ax.set_ylim(-0.02, 1.02)
+  ax.grid(alpha=0.3)
+  ax.legend(fontsize=8, loc="upper left")
+  ax.set_title("%s env steps" % out.get("env_steps"), fontsize=9)
+  fig.tight_layout()
+  os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+  fig.savefig(path, dpi=120)
+  plt.close(fig)
 
 
 def main(argv):
@@ -38,7 +65,13 @@ def main(argv):
                               output=FLAGS.output or None,
                               sample_actions=FLAGS.sample_actions,
                               scheduled=FLAGS.scheduled)
-  print(json.dumps(out, indent=1, sort_keys=True))
+  if FLAGS.plot:
+    plot_success_by_step(out, FLAGS.plot)
+    out["plot"] = FLAGS.plot
+  shown = copy.deepcopy(out)   # the per-step lists are in the JSON file, not on the terminal
+  for task in shown.get("tasks", {}).values():
+    task.pop("success_by_step", None)
+  print(json.dumps(shown, indent=1, sort_keys=True))
 
 
 if __name__ == "__main__":

@@ -54,6 +54,7 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
         "success_any": float(results["success_any"][row]),
         "success_tail": float(results["success_tail"][row]),
         "final_main_reward": float(results["final_main_reward"][row]),
+        "success_by_step": [round(float(v), 4) for v in results["success_by_step"][row]],
     }
   main = task_names[main_task]
   if main in out["tasks"]:

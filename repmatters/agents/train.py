@@ -333,6 +333,8 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
 
     Returns per listed task t: 'returns' [T, K] mean episode return of every task under policy t,
     'success' [T] main-task success at the episode's last step, 'success_any' [T] at any step,
+    'success_by_step' [T, episode_length] the fraction of envs with main-task success at each
+    step (an ended episode keeps its last value),
     'success_tail' [T] the fraction of the last 10% of steps with main-task success,
     'final_main_reward' [T] the main-task reward at the last step (a policy that hovers at a
     saturating reward's threshold shows a final reward near 1 with a low 'success');
@@ -379,18 +381,19 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       alive = alive * (1.0 - done.astype(jnp.float32))
       frame = env_state.obs["images"][0] if record_frames else None
       return (stepped, alive, returns, success, success_any, tail, final_reward, intention,
-              history), frame
+              history), (frame, success)
 
     zeros = jnp.zeros((total,))
     carry = (env_state, jnp.ones((total,)), jnp.zeros((total, num_tasks)), zeros, zeros, zeros,
              zeros, intention, history)
-    (_, _, returns, success, success_any, tail, final_reward, _, history), frames = jax.lax.scan(
-        step, carry, jnp.arange(episode_length))
+    (_, _, returns, success, success_any, tail, final_reward, _, history), (frames, by_step) = (
+        jax.lax.scan(step, carry, jnp.arange(episode_length)))
     per_task = lambda x: jnp.mean(x.reshape((num_listed, num_envs_per_task) + x.shape[1:]), 1)
     out = {"tasks": task_ids, "returns": per_task(returns), "success": per_task(success),
            "success_any": per_task(success_any),
            "success_tail": per_task(tail / (episode_length - tail_start)),
-           "final_main_reward": per_task(final_reward)}
+           "final_main_reward": per_task(final_reward),
+           "success_by_step": per_task(by_step.T)}  # [T, E] -> [tasks, T]
     if record_frames:
       out["frames"] = frames
     if scheduled:

@@ -82,15 +82,19 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
   assert 0.0 <= result["success_rate"] <= 1.0
   for task in result["tasks"].values():
     assert set(task) == {"return", "returns_all_tasks", "success", "success_any", "success_tail",
-                         "final_main_reward"}
+                         "final_main_reward", "success_by_step"}
+    assert len(task["success_by_step"]) == 16   # the episode's steps
+    assert task["success_by_step"][-1] == task["success"]
   assert os.path.getsize(gif) > 0
 
   # The same checkpoint run as SAC-Q acts: intentions from its table, one sequence per env.
+  plot = str(tmp_path / "success_by_step.png")
   _run(["experiments/evaluate.py", "--workdir=" + workdir, "--num_envs=4", "--scheduled",
-        "--output=" + out_json], cache)
+        "--output=" + out_json, "--plot=" + plot], cache)
   with open(out_json) as f:
     result = json.load(f)
   assert result["intentions"] == "scheduled" and set(result["tasks"]) == {"reach"}
+  assert os.path.getsize(plot) > 0
   assert sum(result["scheduled_sequences"].values()) == 4
   for sequence in result["scheduled_sequences"]:
     assert len(sequence.split(" > ")) == 4  # 16 steps in segments of 4

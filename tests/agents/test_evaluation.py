@@ -37,6 +37,10 @@ def test_success_at_end_any_tail_and_final_reward():
   np.testing.assert_allclose(out["success_any"], 1.0)
   np.testing.assert_allclose(out["success_tail"], 0.25)
   np.testing.assert_allclose(out["final_main_reward"], 1.0)
+  # Success by step: the scan's step t steps the env to k = t + 1, a success where k % 4 == 0.
+  expected = (np.arange(1, 41) % 4 == 0).astype(np.float32)
+  assert out["success_by_step"].shape == (3, 40)
+  np.testing.assert_allclose(out["success_by_step"], np.broadcast_to(expected, (3, 40)))
   # 38 steps: the episode ends on k = 38 (no success); the tail (38 // 10 = 3 steps, k = 36..38)
   # holds one success, k = 36.
   trainer = train_lib.make_train(TINY, ScriptedSuccess(episode_length=38))
