@@ -18,6 +18,7 @@ from absl import app, flags
 import jax
 import jax.numpy as jnp
 
+from repmatters import device_memory
 from repmatters.agents import experiment
 from repmatters.agents import population
 from repmatters.agents import train as train_lib
@@ -31,12 +32,6 @@ _EPISODE_LENGTH = flags.DEFINE_integer("episode_length", 0, "episode length (0: 
 _PHYSICS = flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
                              "MJX backend (auto: MuJoCo Warp on a GPU where warp-lang imports)")
 _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
-
-
-def _peak_memory_gib():
-  stats = jax.devices()[0].memory_stats() or {}
-  peak = stats.get("peak_bytes_in_use")
-  return None if peak is None else peak / 2**30
 
 
 def measure(trainer, size: int, chunks: int) -> dict:
@@ -77,7 +72,7 @@ def measure(trainer, size: int, chunks: int) -> dict:
           "updates_per_s_per_member": updates / seconds,
           "updates_per_s": size * updates / seconds,
           "timed_chunks": chunks, "timed_s": seconds, "warmup_chunks": warmup,
-          "compile_s": compile_s, "peak_gpu_memory_gib": _peak_memory_gib(),
+          "compile_s": compile_s, "peak_gpu_memory_gib": device_memory.peak_gib(),
           "device": jax.devices()[0].device_kind}
 
 

@@ -20,6 +20,7 @@ from absl import app, flags
 import jax
 import jax.numpy as jnp
 
+from repmatters import device_memory
 from repmatters.agents import experiment
 from repmatters.agents import learner as learner_lib
 
@@ -81,13 +82,7 @@ def measure(config, example_obs, num_tasks: int, action_size: int, updates: int,
           "batch_size": config.batch_size, "sequence_length": config.sequence_length,
           "updates_per_s": calls * updates / seconds,
           "ms_per_update": 1e3 * seconds / (calls * updates), "compile_s": compile_s,
-          "peak_gpu_memory_gib": _peak_memory_gib(), "device": jax.devices()[0].device_kind}
-
-
-def _peak_memory_gib():
-  stats = jax.devices()[0].memory_stats() or {}
-  peak = stats.get("peak_bytes_in_use")
-  return None if peak is None else peak / 2**30
+          "peak_gpu_memory_gib": device_memory.peak_gib(), "device": jax.devices()[0].device_kind}
 
 
 def main(_):

@@ -27,6 +27,7 @@ from absl import flags
 import jax
 import jax.numpy as jnp
 
+from repmatters import device_memory
 from repmatters import render
 from repmatters import sim
 from repmatters.sim import scene
@@ -58,9 +59,8 @@ def _peak_memory() -> str:
   dev = jax.devices()[0]
   if dev.platform != "gpu":
     return "n/a (%s)" % dev.platform
-  stats = dev.memory_stats() or {}
-  peak = stats.get("peak_bytes_in_use")
-  return "n/a" if peak is None else "%.2f GiB" % (peak / 2**30)
+  peak = device_memory.peak_gib()
+  return "n/a" if peak is None else "%.2f GiB" % peak
 
 
 def _chunked(fn, num_envs: int, chunk: int):

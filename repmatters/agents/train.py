@@ -87,7 +87,6 @@ class Trainer:
   evaluate: Callable[..., Dict[str, jax.Array]]
   init_fn: Optional[Callable[[jax.Array], TrainState]] = None  # un-jitted init
   chunk_fn: Optional[Callable[[TrainState], Tuple[TrainState, Dict[str, jax.Array]]]] = None
-  evaluate_fn: Optional[Callable[..., Dict[str, jax.Array]]] = None  # un-jitted evaluate
   # 0: the plain program. P > 0: a population of P members (population.py): every TrainState
   # leaf has a leading member axis [P, ...] except env_state, one flat batch of P x N worlds
   # (member k's envs are rows k * N .. (k + 1) * N - 1), so that physics steps all worlds in one
@@ -293,7 +292,9 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     metrics["replay_steps"] = replay.size * num_envs
     return learner_state, replay, env_steps, metrics
 
-  time_major = (lambda x: jnp.swapaxes(x, 0, 1)) if members else (lambda x: x)
+  # A population's scans run over time with members inside ([T, P, ...]: the unroll's keys and
+  # outputs, a chunk's metrics); its members hold [P, T, ...]. The plain program has no P.
+  swap_leading = (lambda x: jnp.swapaxes(x, 0, 1)) if members else (lambda x: x)
 
   def iteration(state: TrainState, _):
     key, act_key, learn_key = per_member(lambda k: tuple(jax.random.split(k, 3)))(state.key)
@@ -302,10 +303,9 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
              state.episodes)
     unroll_keys = per_member(lambda k: jax.random.split(k, config.unroll_length))(act_key)
     carry, (transitions, ep_stats, mean_rewards) = jax.lax.scan(
-        act_step, carry, time_major(unroll_keys))
+        act_step, carry, swap_leading(unroll_keys))
     _, _, env_state, agent_obs, sched, tracker = carry
-    # Scan outputs are [T, P, ...] in a population; each member's learner reads [T, ...].
-    transitions, ep_stats, mean_rewards = jax.tree.map(time_major,
+    transitions, ep_stats, mean_rewards = jax.tree.map(swap_leading,
                                                        (transitions, ep_stats, mean_rewards))
     learner_state, replay, env_steps, metrics = per_member(learn_member)(
         ls, state.replay, transitions, ep_stats, mean_rewards, sched, state.env_steps, learn_key)
@@ -316,7 +316,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
 
   def chunk(state: TrainState):
     state, metrics = jax.lax.scan(iteration, state, None, length=config.iterations_per_chunk)
-    return state, jax.tree.map(time_major, metrics)  # population: [P, iterations, ...]
+    return state, jax.tree.map(swap_leading, metrics)  # population: [P, iterations, ...]
 
   def evaluate(policy_params: Any, normalizer: normalizer_lib.NormalizerState, key: jax.Array,
                num_envs_per_task: int = config.eval_envs,
@@ -444,7 +444,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       config=config, env=env, inputs=inputs, learner=learner, scheduler=scheduler,
       init=committed_init, chunk=jax.jit(chunk, donate_argnums=0),
       evaluate=evaluate_members if members else jit_evaluate,
-      init_fn=init, chunk_fn=chunk, evaluate_fn=evaluate, members=members)
+      init_fn=init, chunk_fn=chunk, members=members)
 
 
 def summarize_chunk(metrics: Dict[str, Any], task_names: Sequence[str]) -> Dict[str, float]:
