@@ -31,6 +31,8 @@ flags.DEFINE_bool("sample_actions", False,
 flags.DEFINE_bool("scheduled", False,
                   "run the main task's episodes as SAC-Q acts: each segment's intention is the "
                   "one the checkpoint's scheduler table rates best given those run before")
+flags.DEFINE_integer("trace_envs", 0, "trace the first N main-task envs step by step (TCP and "
+                     "cube height, grasp, fingers, actions) into <output>_trace.csv")
 flags.DEFINE_string("plot", "", "write a PNG of the main-task success at every step here")
 flags.mark_flag_as_required("workdir")
 
@@ -64,7 +66,7 @@ def main(argv):
                               seed=FLAGS.seed, gif_path=FLAGS.gif or None,
                               output=FLAGS.output or None,
                               sample_actions=FLAGS.sample_actions,
-                              scheduled=FLAGS.scheduled)
+                              scheduled=FLAGS.scheduled, trace_envs=FLAGS.trace_envs)
   if FLAGS.plot:
     plot_success_by_step(out, FLAGS.plot)
     out["plot"] = FLAGS.plot

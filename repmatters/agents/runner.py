@@ -262,11 +262,14 @@ def _eval_rates(prefix: str, ev: Dict[str, Any]) -> Dict[str, float]:
 
 def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, seed: int = 1,
                    gif_path: Optional[str] = None, output: Optional[str] = None,
-                   sample_actions: bool = False, scheduled: bool = False) -> Dict[str, Any]:
+                   sample_actions: bool = False, scheduled: bool = False,
+                   trace_envs: int = 0) -> Dict[str, Any]:
   """Greedy (or, with sample_actions, stochastic) evaluation of the newest checkpoint of a
   workdir; writes JSON (and a GIF). With `scheduled`, the main task's episodes run the
   intentions the checkpoint's SAC-Q table rates best, segment by segment (train.make_train's
   evaluate), and the JSON counts the intention sequences run."""
+  if not 0 <= trace_envs <= num_envs:
+    raise ValueError("trace_envs=%d must lie in [0, num_envs=%d]" % (trace_envs, num_envs))
   spec = experiment.read_spec(workdir)
   if spec is None:
     raise FileNotFoundError("no %s in %s" % (experiment.SPEC_FILE, workdir))
@@ -293,7 +296,8 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   start = time.time()
   results = trainer.evaluate(policy["policy_params"], policy["normalizer"], key,
                              num_envs_per_task=num_envs, tasks=tasks, record_frames=want_frames,
-                             sample_actions=sample_actions, q_table=q_table)
+                             sample_actions=sample_actions, q_table=q_table,
+                             trace_envs=trace_envs)
   results = jax.device_get(results)
   out = evaluation_summary(results, trainer.task_names, main)
   out["env_steps"] = meta.get("env_steps")
@@ -310,10 +314,28 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
     write_gif(results["frames"], gif_path)
     out["gif"] = gif_path
   output = output or os.path.join(workdir, "eval_%s.json" % meta.get("env_steps"))
+  if trace_envs:
+    out["trace"] = os.path.splitext(output)[0] + "_trace.csv"
+    write_trace(results["trace"], out["trace"])
   with open(output, "w") as f:
     json.dump(out, f, indent=2, sort_keys=True)
   out["json"] = output
   return out
+
+
+def write_trace(trace: Dict[str, np.ndarray], path: str) -> None:
+  """evaluate's 'trace' (leaves [T, n] or [T, n, A]) -> CSV, one row per (step, env)."""
+  steps, n = np.asarray(trace["tcp_z"]).shape
+  scalars = ("tcp_z", "green_z", "grasp", "finger_ticks")
+  actions = np.asarray(trace["action"])
+  header = ["step", "env"] + list(scalars) + ["action_%d" % i for i in range(actions.shape[-1])]
+  os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+  with open(path, "w") as f:
+    f.write(",".join(header) + "\n")
+    for t in range(steps):
+      for e in range(n):
+        row = [t, e] + [float(trace[k][t, e]) for k in scalars] + list(actions[t, e])
+        f.write(",".join("%d" % v if i < 2 else "%.5g" % v for i, v in enumerate(row)) + "\n")
 
 
 def write_gif(frames: np.ndarray, path: str, fps: int = 20) -> None:

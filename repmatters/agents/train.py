@@ -321,7 +321,8 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   def evaluate(policy_params: Any, normalizer: normalizer_lib.NormalizerState, key: jax.Array,
                num_envs_per_task: int = config.eval_envs,
                tasks: Optional[Sequence[int]] = None, record_frames: bool = False,
-               sample_actions: bool = False, q_table: Optional[jax.Array] = None):
+               sample_actions: bool = False, q_table: Optional[jax.Array] = None,
+               trace_envs: int = 0):
     """Greedy (mean action) episodes of each listed task's policy, `num_envs_per_task` each
     (with sample_actions, actions drawn from the policy as when acting in training).
 
@@ -338,13 +339,18 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     'success_tail' [T] the fraction of the last 10% of steps with main-task success,
     'final_main_reward' [T] the main-task reward at the last step (a policy that hovers at a
     saturating reward's threshold shows a final reward near 1 with a low 'success');
-    with record_frames, 'frames' [E, C, H, W, 3] of the first env of the first listed task.
+    with record_frames, 'frames' [E, C, H, W, 3] of the first env of the first listed task;
+    with trace_envs = n > 0 (envs with privileged state, the Sawyer cell), 'trace' of the first
+    n envs at every step: 'tcp_z', 'green_z' [T, n] (m), 'grasp', 'finger_ticks' [T, n] and
+    'action' [T, n, A].
     """
     task_ids = jnp.asarray(tuple(range(num_tasks)) if tasks is None else tuple(tasks), jnp.int32)
     num_listed = task_ids.shape[0]
     total = num_listed * num_envs_per_task
     intention = jnp.repeat(task_ids, num_envs_per_task)  # [E]
     scheduled = q_table is not None
+    if trace_envs and not hasattr(env, "privileged"):
+      raise ValueError("trace_envs needs an env with privileged state (the Sawyer cell)")
     if scheduled and tuple(tasks or ()) != (inputs.main_task,):
       raise ValueError("a scheduled evaluation lists the main task alone, got tasks=%r" % (tasks,))
     history = jnp.full((total, scheduler.num_segments), -1, jnp.int32)  # [E, H]
@@ -380,13 +386,21 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       final_reward = jnp.where(alive > 0, rewards[:, main], final_reward)
       alive = alive * (1.0 - done.astype(jnp.float32))
       frame = env_state.obs["images"][0] if record_frames else None
+      trace = None
+      if trace_envs:
+        first = jax.tree.map(lambda x: x[:trace_envs], stepped)
+        facts = jax.vmap(env.privileged)(first)
+        trace = {"tcp_z": facts["tcp"][:, 2], "green_z": facts["cube_pos"][:, 0, 2],
+                 "grasp": facts["grasp"], "finger_ticks": facts["finger_ticks"],
+                 "action": action[:trace_envs]}
       return (stepped, alive, returns, success, success_any, tail, final_reward, intention,
-              history), (frame, success)
+              history), (frame, success, trace)
 
     zeros = jnp.zeros((total,))
     carry = (env_state, jnp.ones((total,)), jnp.zeros((total, num_tasks)), zeros, zeros, zeros,
              zeros, intention, history)
-    (_, _, returns, success, success_any, tail, final_reward, _, history), (frames, by_step) = (
+    (_, _, returns, success, success_any, tail, final_reward, _, history), (frames, by_step,
+                                                                             trace) = (
         jax.lax.scan(step, carry, jnp.arange(episode_length)))
     per_task = lambda x: jnp.mean(x.reshape((num_listed, num_envs_per_task) + x.shape[1:]), 1)
     out = {"tasks": task_ids, "returns": per_task(returns), "success": per_task(success),
@@ -396,6 +410,8 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
            "success_by_step": per_task(by_step.T)}  # [T, E] -> [tasks, T]
     if record_frames:
       out["frames"] = frames
+    if trace_envs:
+      out["trace"] = trace
     if scheduled:
       out["intentions"] = history
     return out
@@ -422,7 +438,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     # Commit to the device, as restored checkpoints are, so `chunk` compiles once for both.
     return jax.device_put(jit_init(key), jax.devices()[0])
 
-  static = ("num_envs_per_task", "tasks", "record_frames", "sample_actions")
+  static = ("num_envs_per_task", "tasks", "record_frames", "sample_actions", "trace_envs")
   jit_evaluate = jax.jit(evaluate, static_argnames=static)
 
   def evaluate_members(policy_params: Any, normalizer: Any, keys: jax.Array,

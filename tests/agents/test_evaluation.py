@@ -101,3 +101,52 @@ def test_scheduled_episodes_follow_the_tables_best_row_then_the_main_task():
     trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
                      jax.random.PRNGKey(1), num_envs_per_task=2, tasks=(0, 2),
                      q_table=jnp.asarray(q))
+
+
+class PrivilegedPointMass(PointMass):
+  """Point mass with the Sawyer cell's privileged keys: the TCP is (x, y, step), the green cube
+  sits at height x."""
+
+  def privileged(self, state):
+    pos, k = state.data["pos"], state.info["step"].astype(jnp.float32)
+    return {"tcp": jnp.stack([pos[0], pos[1], k]),
+            "cube_pos": jnp.stack([jnp.stack([0.0, 0.0, pos[0]])] * 3),
+            "grasp": (pos[1] > 0).astype(jnp.float32), "finger_ticks": 2.0 * k}
+
+
+def test_trace_follows_the_first_envs_step_by_step(tmp_path):
+  trainer = train_lib.make_train(TINY, PrivilegedPointMass(episode_length=12))
+  state = trainer.init(jax.random.PRNGKey(0))
+  out = jax.device_get(trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                                        jax.random.PRNGKey(1), num_envs_per_task=3,
+                                        tasks=(2,), trace_envs=2))
+  trace = out["trace"]
+  assert trace["tcp_z"].shape == (12, 2) and trace["action"].shape == (12, 2, 2)
+  # The scan's step t records the state after the env's step k = t + 1.
+  np.testing.assert_allclose(trace["tcp_z"], np.broadcast_to(np.arange(1, 13)[:, None], (12, 2)))
+  np.testing.assert_allclose(trace["finger_ticks"], 2.0 * trace["tcp_z"])
+  assert set(np.unique(trace["grasp"])) <= {0.0, 1.0}
+  assert np.all(np.abs(trace["action"]) <= 1.0)
+  # The cube height is the point's x, and step t's action moved it from step t - 1's.
+  z = np.asarray(trace["green_z"])
+  np.testing.assert_allclose(z[1:], np.clip(z[:-1] + 0.1 * trace["action"][1:, :, 0], -1, 1),
+                             atol=1e-5)
+  # The CSV: one row per (step, env), the actions as columns.
+  from repmatters.agents import runner
+  path = str(tmp_path / "trace.csv")
+  runner.write_trace(trace, path)
+  rows = open(path).read().splitlines()
+  assert rows[0] == "step,env,tcp_z,green_z,grasp,finger_ticks,action_0,action_1"
+  assert len(rows) == 1 + 12 * 2 and rows[3].startswith("1,0,2,")
+
+
+def test_trace_needs_privileged_state():
+  trainer = train_lib.make_train(TINY, PointMass(episode_length=4))
+  state = trainer.init(jax.random.PRNGKey(0))
+  try:
+    trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                     jax.random.PRNGKey(1), num_envs_per_task=2, trace_envs=1)
+  except ValueError as e:
+    assert "privileged" in str(e)
+  else:
+    raise AssertionError("a trace of an env without privileged state ran")
