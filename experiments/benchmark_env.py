@@ -25,6 +25,7 @@ _IMPL = flags.DEFINE_enum("impl", "auto", ["auto", "jax", "warp"], "MJX backend"
 _REPEATS = flags.DEFINE_integer("repeats", 2, "timed runs")
 _TIMESTEP = flags.DEFINE_float("timestep", None, "override the physics timestep")
 _ITERATIONS = flags.DEFINE_integer("solver_iterations", None, "override solver iterations")
+_IMPRATIO = flags.DEFINE_float("impratio", None, "override the contacts' impratio")
 _JSON = flags.DEFINE_string("json_out", None, "append the result as a JSON line to this file")
 
 
@@ -34,6 +35,8 @@ def main(_):
     overrides["timestep"] = _TIMESTEP.value
   if _ITERATIONS.value:
     overrides["solver_iterations"] = _ITERATIONS.value
+  if _IMPRATIO.value:
+    overrides["impratio"] = _IMPRATIO.value
   env = sim.make_env(_TASK.value, impl=_IMPL.value, **overrides)
   n, steps = _NUM_ENVS.value, _STEPS.value
 
@@ -64,6 +67,7 @@ def main(_):
   result = {
       "benchmark": "env", "task": _TASK.value, "impl": env.impl, "num_envs": n, "steps": steps,
       "substeps": env.n_substeps, "timestep": env.config.timestep,
+      "solver_iterations": env.config.solver_iterations, "impratio": env.config.impratio,
       "env_steps_per_s": n * steps / best, "physics_steps_per_s": n * steps * env.n_substeps / best,
       "compile_s": t_compile, "reset_s": t_reset, "device": str(jax.devices()[0].device_kind),
       "jax": jax.__version__, "nan_envs": int(jnp.sum(state.metrics["nan_physics"])),

@@ -205,7 +205,10 @@ run_stage() {
       while read -r m size d; do
         [ -n "$m" ] || continue
         mkdir -p "$d"
-        timeout 150 python3 experiments/embedding_range.py --model=$m --size=$size \
+        # Several at once: each gets a share of the GPU (two at XLA's default 75% ran out of
+        # memory, session 10).
+        XLA_PYTHON_CLIENT_MEM_FRACTION=${RANGE_MEM_FRACTION:-0.2} timeout 150 \
+          python3 experiments/embedding_range.py --model=$m --size=$size \
           --representation_dir="$d" --dataset_dir="$RUNS/dataset" \
           --num_batches=${RANGE_BATCHES:-40} > "$d/range_$size.log" 2>&1 &
         pids+=($!)

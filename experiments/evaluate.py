@@ -33,6 +33,8 @@ flags.DEFINE_bool("scheduled", False,
                   "one the checkpoint's scheduler table rates best given those run before")
 flags.DEFINE_integer("trace_envs", 0, "trace the first N main-task envs step by step (TCP and "
                      "cube height, grasp, fingers, actions) into <output>_trace.csv")
+flags.DEFINE_multi_string("env_override", None, "evaluate under these sim settings (name=value, "
+                          "e.g. impratio=10) instead of the ones the run trained with")
 flags.DEFINE_string("plot", "", "write a PNG of the main-task success at every step here")
 flags.mark_flag_as_required("workdir")
 
@@ -66,7 +68,8 @@ def main(argv):
                               seed=FLAGS.seed, gif_path=FLAGS.gif or None,
                               output=FLAGS.output or None,
                               sample_actions=FLAGS.sample_actions,
-                              scheduled=FLAGS.scheduled, trace_envs=FLAGS.trace_envs)
+                              scheduled=FLAGS.scheduled, trace_envs=FLAGS.trace_envs,
+                              env_overrides=FLAGS.env_override)
   if FLAGS.plot:
     plot_success_by_step(out, FLAGS.plot)
     out["plot"] = FLAGS.plot

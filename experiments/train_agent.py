@@ -47,6 +47,8 @@ flags.DEFINE_list("cameras", [], "camera names for pixel / representation inputs
 flags.DEFINE_integer("image_size", 64, "camera image size")
 flags.DEFINE_integer("episode_length", 0, "episode length (0: the env's default)")
 flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
+flags.DEFINE_multi_string("env_override", [], "sim config overrides, name=value (e.g. "
+                          "impratio=1: repmatters.sim.env.default_config)")
 flags.DEFINE_float("checkpoint_every_s", 300.0, "seconds between checkpoints")
 flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many seconds (0: never)")
 flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every N chunks (0: off)")
@@ -67,7 +69,8 @@ def spec_from_flags() -> experiment.Spec:
       representation_dir=FLAGS.representation_dir,
       representation_size=FLAGS.representation_size, cameras=list(FLAGS.cameras),
       image_size=FLAGS.image_size, episode_length=FLAGS.episode_length,
-      overrides=list(FLAGS.override), physics=FLAGS.physics)
+      overrides=list(FLAGS.override), physics=FLAGS.physics,
+      env_overrides=list(FLAGS.env_override))
 
 
 def workdir_from_flags(seed_offset: int = 0) -> str:

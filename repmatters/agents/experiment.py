@@ -33,6 +33,8 @@ class Spec:
   episode_length: int = 0  # 0: the env's default
   overrides: List[str] = dataclasses.field(default_factory=list)
   physics: str = "auto"  # MJX backend of the sim domains: auto | jax | warp
+  # Sim config settings, name=value (repmatters.sim.env.default_config), e.g. impratio=1.
+  env_overrides: List[str] = dataclasses.field(default_factory=list)
 
   def to_dict(self) -> Dict[str, Any]:
     return dataclasses.asdict(self)
@@ -40,7 +42,43 @@ class Spec:
   @classmethod
   def from_dict(cls, values: Dict[str, Any]) -> "Spec":
     names = {f.name for f in dataclasses.fields(cls)}
-    return cls(**{k: v for k, v in values.items() if k in names})
+    kept = {k: v for k, v in values.items() if k in names}
+    if "env_overrides" not in values:   # written before the field existed: that physics
+      kept["env_overrides"] = list(LEGACY_ENV_OVERRIDES)
+    return cls(**kept)
+
+
+# The sim settings of specs written before `env_overrides` existed (sessions 1-9): MuJoCo's
+# default impratio, under which a held cube creeps out of the gripper (BUILD_NOTES.md "Grasp
+# slip"), and 5 solver iterations.
+LEGACY_ENV_OVERRIDES = ("impratio=1", "solver_iterations=5")
+
+
+def parse_env_overrides(assignments) -> Dict[str, Any]:
+  """['name=value', ...] -> {name: value} typed as repmatters.sim.env.default_config's field."""
+  from repmatters.sim import env as env_lib  # pylint: disable=g-import-not-at-top
+  defaults = env_lib.default_config()
+  out = {}
+  for assignment in assignments:
+    if "=" not in assignment:
+      raise ValueError("env override %r is not name=value" % assignment)
+    name, text = (x.strip() for x in assignment.split("=", 1))
+    if name not in defaults:
+      raise ValueError("unknown env config key %r: choose from %s"
+                       % (name, ", ".join(sorted(defaults.keys()))))
+    current = defaults[name]
+    if isinstance(current, bool):
+      out[name] = text.lower() in ("1", "true", "yes", "on")
+    elif isinstance(current, int):
+      out[name] = int(float(text))
+    elif isinstance(current, float):
+      out[name] = float(text)
+    elif isinstance(current, str):
+      out[name] = text
+    else:
+      raise ValueError("env config key %r (%s) cannot be set from the command line"
+                       % (name, type(current).__name__))
+  return out
 
 
 def write_spec(workdir: str, spec: Spec) -> None:
@@ -86,6 +124,8 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
   impl = physics_impl(spec)
   with_cameras = needs_cameras(spec) if with_cameras is None else with_cameras
   if spec.task == "point_mass":
+    if spec.env_overrides and tuple(spec.env_overrides) != LEGACY_ENV_OVERRIDES:
+      raise ValueError("point_mass has no sim config to override: %s" % spec.env_overrides)
     kwargs = {"image_size": spec.image_size if with_cameras else 0}
     if spec.episode_length:
       kwargs["episode_length"] = spec.episode_length
@@ -96,6 +136,7 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
   except (ImportError, AttributeError) as e:
     raise RuntimeError("repmatters.sim.make_env is not available yet (%s)" % e) from e
   kwargs = {"impl": impl}
+  kwargs.update(parse_env_overrides(spec.env_overrides))
   if with_cameras:
     kwargs["cameras"] = tuple(spec.cameras) or default_cameras(spec)
     kwargs["image_size"] = spec.image_size

@@ -263,7 +263,8 @@ def _eval_rates(prefix: str, ev: Dict[str, Any]) -> Dict[str, float]:
 def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, seed: int = 1,
                    gif_path: Optional[str] = None, output: Optional[str] = None,
                    sample_actions: bool = False, scheduled: bool = False,
-                   trace_envs: int = 0) -> Dict[str, Any]:
+                   trace_envs: int = 0,
+                   env_overrides: Optional[Sequence[str]] = None) -> Dict[str, Any]:
   """Greedy (or, with sample_actions, stochastic) evaluation of the newest checkpoint of a
   workdir; writes JSON (and a GIF). With `scheduled`, the main task's episodes run the
   intentions the checkpoint's SAC-Q table rates best, segment by segment (train.make_train's
@@ -273,6 +274,8 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   spec = experiment.read_spec(workdir)
   if spec is None:
     raise FileNotFoundError("no %s in %s" % (experiment.SPEC_FILE, workdir))
+  if env_overrides is not None:
+    spec = dataclasses.replace(spec, env_overrides=list(env_overrides))
   want_frames = bool(gif_path)
   config, env, inputs = experiment.build(
       spec, with_cameras=experiment.needs_cameras(spec) or want_frames)
@@ -304,6 +307,7 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   out["num_envs_per_task"] = num_envs
   out["actions"] = "sampled" if sample_actions else "greedy"
   out["intentions"] = "scheduled" if scheduled else "one task per episode"
+  out["env_overrides"] = list(spec.env_overrides)
   if scheduled:
     names = trainer.task_names
     sequences = collections.Counter(" > ".join(names[t] for t in row if t >= 0)

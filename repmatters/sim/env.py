@@ -24,8 +24,9 @@ def default_config() -> ml_collections.ConfigDict:
   c = ml_collections.ConfigDict()
   c.control_dt = 0.05          # 20 Hz
   c.timestep = 0.005           # physics step
-  c.solver_iterations = 5
+  c.solver_iterations = 20     # Newton iterations (at most): 5 let grasps chatter at impratio 10
   c.ls_iterations = 8
+  c.impratio = scene.IMPRATIO  # friction / normal impedance ratio: a held cube slips less
   c.episode_length = 600
   c.settle_steps = 20          # physics steps that let dropped cubes come to rest at reset
   c.drop_height = 0.003        # cubes start this far above the floor
@@ -90,7 +91,7 @@ class SawyerBasketEnv:
     self.action_size = 5
     self.impl = resolve_impl(config.impl)
     self.mj_model = scene.build_mj_model(config.timestep, config.solver_iterations,
-                                         config.ls_iterations)
+                                         config.ls_iterations, config.get("impratio", 1.0))
     self.n_substeps = int(round(config.control_dt / config.timestep))
     if abs(self.n_substeps * config.timestep - config.control_dt) > 1e-9:
       raise ValueError("control_dt must be a multiple of timestep")

@@ -67,6 +67,12 @@ BASKET_HALF = 0.1                # 20 x 20 cm inside
 BASKET_WALL_HEIGHT = 0.035   # low rim: cubes (5 cm) stay visible from the cameras
 CUBE_HALF = 0.025
 CUBE_MASS = 0.1
+# Friction-to-normal impedance ratio of the contacts. MuJoCo's soft friction lets a held cube creep
+# down between the pads at a speed that falls with impratio: the lift expert's cube slips
+# 1.96 mm/s at 1 (MuJoCo's default: it falls out after about 20 s held), 0.59 at 5, 0.30 at 10
+# (CPU, impl=jax, 2026-12-13); 30 and 100 gave NaN physics with the pyramidal cone and 5
+# solver iterations. See BUILD_NOTES.md "Grasp slip".
+IMPRATIO = 10.0
 CUBE_NAMES = ("green", "yellow", "blue")
 CUBE_RGBA = {"green": (0.1, 0.75, 0.15, 1), "yellow": (0.95, 0.8, 0.05, 1),
              "blue": (0.1, 0.3, 0.9, 1)}
@@ -165,7 +171,8 @@ def _cubes_xml() -> str:
   return "\n".join(out)
 
 
-def scene_xml(timestep: float = 0.005, iterations: int = 5, ls_iterations: int = 8) -> str:
+def scene_xml(timestep: float = 0.005, iterations: int = 5, ls_iterations: int = 8,
+              impratio: float = IMPRATIO) -> str:
   """The MJCF text of the basket cell."""
   cams = "\n".join('<camera name="%s" pos="%s" quat="%s" fovy="%g"/>' % (n, _v(p), _v(q), f)
                    for n, p, q, f in CAMERAS)
@@ -182,7 +189,7 @@ def scene_xml(timestep: float = 0.005, iterations: int = 5, ls_iterations: int =
 <mujoco model="sawyer_basket">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep}" integrator="implicitfast" iterations="{iterations}"
-          ls_iterations="{ls_iterations}" cone="pyramidal" solver="Newton">
+          ls_iterations="{ls_iterations}" cone="pyramidal" impratio="{impratio:g}" solver="Newton">
     <flag eulerdamp="disable"/>
   </option>
   <visual><headlight ambient="0.3 0.3 0.3" diffuse="0.4 0.4 0.4"/><global offwidth="640" offheight="480"/></visual>
@@ -231,14 +238,15 @@ def scene_xml(timestep: float = 0.005, iterations: int = 5, ls_iterations: int =
 
 
 @functools.lru_cache(maxsize=8)
-def _cached_model(timestep: float, iterations: int, ls_iterations: int) -> mujoco.MjModel:
-  return mujoco.MjModel.from_xml_string(scene_xml(timestep, iterations, ls_iterations))
+def _cached_model(timestep: float, iterations: int, ls_iterations: int,
+                  impratio: float) -> mujoco.MjModel:
+  return mujoco.MjModel.from_xml_string(scene_xml(timestep, iterations, ls_iterations, impratio))
 
 
-def build_mj_model(timestep: float = 0.005, iterations: int = 5,
-                   ls_iterations: int = 8) -> mujoco.MjModel:
+def build_mj_model(timestep: float = 0.005, iterations: int = 5, ls_iterations: int = 8,
+                   impratio: float = IMPRATIO) -> mujoco.MjModel:
   """A fresh copy of the compiled basket-cell model."""
-  return _copy(_cached_model(timestep, iterations, ls_iterations))
+  return _copy(_cached_model(timestep, iterations, ls_iterations, float(impratio)))
 
 
 def _copy(m: mujoco.MjModel) -> mujoco.MjModel:

@@ -1,0 +1,46 @@
+"""Experiment specs carry the sim settings a run trained with (env_overrides)."""
+
+import json
+
+import pytest
+
+from repmatters.agents import experiment
+from repmatters.sim import env as env_lib
+
+
+def test_env_overrides_round_trip_and_reach_the_env(tmp_path):
+  spec = experiment.Spec(task="lift", physics="jax",
+                         env_overrides=["impratio=3", "solver_iterations=7"])
+  experiment.write_spec(str(tmp_path), spec)
+  back = experiment.read_spec(str(tmp_path))
+  assert back.env_overrides == ["impratio=3", "solver_iterations=7"]
+  env = experiment.make_env(back, with_cameras=False)
+  assert env.config.impratio == 3.0 and env.mj_model.opt.impratio == 3.0
+  assert env.config.solver_iterations == 7 and env.mj_model.opt.iterations == 7
+  # No overrides: the scene's defaults.
+  env = experiment.make_env(experiment.Spec(task="lift", physics="jax"), with_cameras=False)
+  assert env.mj_model.opt.impratio == env_lib.default_config().impratio
+
+
+def test_specs_written_before_env_overrides_keep_their_physics(tmp_path):
+  legacy = experiment.Spec(task="lift").to_dict()
+  del legacy["env_overrides"]
+  with open(tmp_path / experiment.SPEC_FILE, "w") as f:
+    json.dump(legacy, f)
+  spec = experiment.read_spec(str(tmp_path))
+  assert tuple(spec.env_overrides) == experiment.LEGACY_ENV_OVERRIDES
+  assert experiment.parse_env_overrides(spec.env_overrides) == {"impratio": 1.0,
+                                                                "solver_iterations": 5}
+
+
+def test_parse_env_overrides_types_and_errors():
+  parsed = experiment.parse_env_overrides(["impratio=2.5", "solver_iterations=12.0",
+                                           "impl=jax"])
+  assert parsed == {"impratio": 2.5, "solver_iterations": 12, "impl": "jax"}
+  assert isinstance(parsed["solver_iterations"], int)
+  with pytest.raises(ValueError, match="unknown env config key"):
+    experiment.parse_env_overrides(["impratoi=2"])
+  with pytest.raises(ValueError, match="name=value"):
+    experiment.parse_env_overrides(["impratio"])
+  with pytest.raises(ValueError, match="point_mass"):
+    experiment.make_env(experiment.Spec(task="point_mass", env_overrides=["impratio=2"]))
