@@ -1,5 +1,6 @@
 """The Sawyer lift / stack / push basket env (MuJoCo Playground style, pure and vmappable)."""
 
+import functools
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import jax
@@ -40,6 +41,18 @@ def default_config() -> ml_collections.ConfigDict:
   c.naconmax = 400_000         # warp: contacts over all worlds
   c.njmax = 300                # warp: constraints per world
   return c
+
+
+def _full_precision(fn):
+  """Traces `fn` with float32 matmuls. XLA runs float32 matmuls as TF32 (10-bit mantissa) on
+  NVIDIA GPUs by default; MJX's constraint solver and the controller's least squares are
+  matmuls, and on the H200 (JAX physics) a held cube crept out of the gripper as fast at
+  impratio 10 as at 1, unlike on the CPU (BUILD_NOTES.md "Grasp slip"). No effect on CPU."""
+  @functools.wraps(fn)
+  def wrapped(*args, **kwargs):
+    with jax.default_matmul_precision("highest"):
+      return fn(*args, **kwargs)
+  return wrapped
 
 
 def resolve_impl(impl: str) -> str:
@@ -229,6 +242,7 @@ class SawyerBasketEnv:
     return self.renderer(self.mjx_model, data).rgb
 
   # ------------------------------------------------------------------ API
+  @_full_precision
   def reset(self, key: jax.Array) -> State:
     """Cubes dropped at random in the basket and settled, TCP at a random pose in the workspace."""
     c = self.config
@@ -275,6 +289,7 @@ class SawyerBasketEnv:
     return State(data=data, obs=obs, reward=rew[self.main_task_index], rewards=rew,
                  done=jnp.zeros(()), metrics=metrics, info=info)
 
+  @_full_precision
   def step(self, state: State, action: jax.Array) -> State:
     """One 20 Hz control step: controller, `n_substeps` physics steps, observation, rewards."""
     ids = self.ids
