@@ -134,11 +134,15 @@ def load_sweep(root: str, sweep: sweeps.Sweep, runs, metric: str, points: int):
 
 
 def _values(runs, key: Optional[str], given) -> List[Optional[str]]:
+  """The panel values of a layout axis: the given order, kept to values some run has (a slice
+  draws only its panels; baselines, tagged None, join every panel but make none)."""
   if key is None:
     return [None]
+  present = {r.tag.get(key) for r in runs} - {None}
   if given:
-    return list(given)
-  return sorted({r.tag.get(key) for r in runs} - {None})
+    kept = [v for v in given if v in present]
+    return kept or [None]
+  return sorted(present) or [None]
 
 
 def _in_panel(run, key, value) -> bool:
@@ -169,6 +173,8 @@ def plot(data, sweep: sweeps.Sweep, out: str, metric: str) -> List[str]:
       title = " / ".join(str(v) for v in (col, row) if v is not None)
       ax.set_title(title, fontsize=9)
       ax.grid(alpha=0.3)
+      if metric.startswith("success"):   # rates: the whole [0, 1] range, even when all are 0
+        ax.set_ylim(-0.02, 1.02)
       if i == len(rows) - 1:
         ax.set_xlabel("env steps")
       if j == 0:

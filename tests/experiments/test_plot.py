@@ -55,3 +55,15 @@ def test_nothing_to_plot_message(tmp_path):
   assert proc.returncode == 1
   assert "nothing to plot" in proc.stdout
   assert not os.path.exists(str(tmp_path / "x.png"))
+
+
+def test_a_slice_draws_only_its_panels():
+  sweep, runs = plot.sweeps.resolve("aux_tasks")
+  layout = sweep.layout
+  lift_small = [r for r in runs if r.tag["task"] == "lift" and r.tag["size"] in ("small", None)]
+  # Rows: only lift has runs; columns: the baselines (size None) make no 'medium' panel.
+  assert plot._values(lift_small, layout.rows, layout.row_values) == ["lift"]
+  assert plot._values(lift_small, layout.cols, layout.col_values) == ["small"]
+  assert plot._values(runs, layout.cols, layout.col_values) == ["medium", "small"]
+  baselines = [r for r in runs if r.tag["size"] is None]
+  assert plot._values(baselines, layout.cols, layout.col_values) == [None]
