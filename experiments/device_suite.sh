@@ -176,6 +176,8 @@ run_stage() {
         grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/${w}_eval.log" | tail -30
       done ;;
     study)
+      # $STUDY_FLAGS: more train_agent flags for every run (e.g.
+      # "--override=updates_per_iteration=32", the setting lift from state learned with).
       # A slice of the paper's studies ($STUDY, e.g. scheduling:lift or inputs:lift:small) with
       # $STUDY_SEEDS seeds, $STUDY_PARALLEL runs at once, each $STUDY_STEPS env steps or
       # $STUDY_RUN_S seconds (an unfinished run resumes in a later call on the same machine;
@@ -221,7 +223,9 @@ run_stage() {
         --seeds=${STUDY_SEEDS:-1} --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
         --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
         --extra_flag=--stop_after_s=${STUDY_RUN_S:-400} --extra_flag=--save_replay=false \
-        --extra_flag=--progress=false ${STUDY_POPULATION:+--population} > "$RUNS/study.log" 2>&1
+        --extra_flag=--progress=false ${STUDY_POPULATION:+--population} \
+        $(for f in ${STUDY_FLAGS:-}; do printf -- "--extra_flag=%s " "$f"; done) \
+        > "$RUNS/study.log" 2>&1
       echo "run_sweep rc=$?"; tail -20 "$RUNS/study.log"
       python3 experiments/plot.py --root="$RUNS/sweeps" --sweep=${STUDY:-scheduling:lift} \
         --out="$RUNS/suite_figures/$(echo ${STUDY:-scheduling:lift} | tr : _)" 2>&1 | tail -3 ;;

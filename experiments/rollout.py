@@ -3,8 +3,11 @@
   python experiments/rollout.py                      # lift, stack, push; 64 envs; 600 steps
   python experiments/rollout.py --tasks=lift --num_envs=8 --episode_length=200 --gif=/tmp/lift.gif
 
-Success at the end of the episode (main task at its maximum on the last step) and ever during it.
-States of env 0 are kept and re-rendered afterwards (store states, render on demand).
+Success at the end of the episode (main task at its maximum on the last step) and ever during it,
+and the creep of a held cube: how fast it slides down between the pads while the expert carries
+it (mm/s; MuJoCo's soft friction lets it creep, see BUILD_NOTES.md "Grasp slip"). `--env_override`
+sets sim config fields (e.g. impratio=1). States of env 0 are kept and re-rendered afterwards
+(store states, render on demand).
 """
 
 import repmatters  # noqa: F401  (sets XLA_FLAGS before jax is imported)
@@ -34,10 +37,39 @@ _GIF_CAMERAS = flags.DEFINE_list("gif_cameras", list(sim.scene.CAMERA_NAMES), "c
 _GIF_SIZE = flags.DEFINE_integer("gif_size", 128, "GIF frame size per camera")
 _GIF_EVERY = flags.DEFINE_integer("gif_every", 4, "render every k-th step")
 _JSON = flags.DEFINE_string("json_out", None, "write the success rates as JSON here")
+_ENV_OVERRIDE = flags.DEFINE_multi_string("env_override", [], "sim config overrides, name=value")
+
+CREEP_SETTLE_STEPS = 20   # carried steps skipped after the grasp, while the pads settle
+CREEP_MIN_STEPS = 60      # shorter carries give no creep figure
+
+
+def creep_mm_per_s(phase: np.ndarray, grasp: np.ndarray, held_z: np.ndarray,
+                   control_dt: float) -> np.ndarray:
+  """f32[N]: per env, the rate (mm/s, negative: down) of the held cube's height relative to the
+  pinch point over the env's longest stretch of CARRY steps with a grasp (the first
+  CREEP_SETTLE_STEPS skipped); NaN for an env without a stretch of CREEP_MIN_STEPS.
+  phase, grasp, held_z: [T, N]."""
+  steps, n = phase.shape
+  out = np.full(n, np.nan, np.float32)
+  for e in range(n):
+    carried = (phase[:, e] == expert.CARRY) & (grasp[:, e] > 0.5)
+    best, start = (0, 0), None
+    for t in range(steps + 1):
+      if t < steps and carried[t]:
+        start = t if start is None else start
+      elif start is not None:
+        best = max(best, (t - start, start), key=lambda x: x[0])
+        start = None
+    length, first = best
+    if length >= CREEP_MIN_STEPS:
+      a, b = first + CREEP_SETTLE_STEPS, first + length - 1
+      out[e] = (held_z[b, e] - held_z[a, e]) / ((b - a) * control_dt) * 1000.0
+  return out
 
 
 def rollout(env, key, num_envs, length, noise, chunk):
-  """Runs the expert; returns (success[T, N], rewards[T, N, K], qpos of env 0 [T, nq])."""
+  """Runs the expert; returns (success[T, N], rewards[T, N, K], qpos of env 0 [T, nq],
+  phase[T, N], grasp[T, N], held_z[T, N]: the grasped cube's height above the pinch point)."""
   k_reset, k_act = jax.random.split(key)
   state = jax.jit(jax.vmap(env.reset))(jax.random.split(k_reset, num_envs))
   ex = jax.vmap(lambda _: expert.init(env))(jnp.arange(num_envs))
@@ -49,7 +81,10 @@ def rollout(env, key, num_envs, length, noise, chunk):
       a, e = jax.vmap(lambda s_, e_, k_: expert.act(env, s_, e_, k_, noise))(
           s, e, jax.random.split(k, num_envs))
       s = jax.vmap(env.step)(s, a)
-      return (s, e), (s.info["success"], s.rewards, s.data.qpos[0])
+      p = jax.vmap(env.privileged)(s)
+      held_z = jnp.sum(p["grasped_cube"] * p["cube_pos"][..., 2], -1) - p["tcp"][:, 2]
+      return (s, e), (s.info["success"], s.rewards, s.data.qpos[0], e["phase"], p["grasp"],
+                      held_z)
     return jax.lax.scan(body, (state, ex), jax.random.split(key, chunk))
 
   outs = []
@@ -57,8 +92,7 @@ def rollout(env, key, num_envs, length, noise, chunk):
   for k in tqdm(keys, desc="%s rollout" % env.domain, unit="chunk"):
     (state, ex), out = run_chunk(state, ex, k)
     outs.append(jax.device_get(out))
-  success, rew, qpos = (np.concatenate(x)[:length] for x in zip(*outs))
-  return success, rew, qpos
+  return tuple(np.concatenate(x)[:length] for x in zip(*outs))
 
 
 def write_gif(env, qpos, path, cameras, size, every):
@@ -82,20 +116,32 @@ def write_gif(env, qpos, path, cameras, size, every):
 def main(_):
   results = {}
   for task in _TASKS.value:
-    env = sim.make_env(task, impl=_IMPL.value, episode_length=_LENGTH.value)
+    env = sim.make_env(task, impl=_IMPL.value, episode_length=_LENGTH.value,
+                       **sim.env.parse_overrides(_ENV_OVERRIDE.value))
     t0 = time.time()
-    success, rew, qpos = rollout(env, jax.random.PRNGKey(_SEED.value), _NUM_ENVS.value,
-                                 _LENGTH.value, _NOISE.value, _CHUNK.value)
+    success, rew, qpos, phase, grasp, held_z = rollout(
+        env, jax.random.PRNGKey(_SEED.value), _NUM_ENVS.value, _LENGTH.value, _NOISE.value,
+        _CHUNK.value)
     wall = time.time() - t0
+    creep = creep_mm_per_s(phase, grasp, held_z, env.config.control_dt)
+    measured = creep[np.isfinite(creep)]
     results[task] = {
         "success_final": float(success[-1].mean()), "success_ever": float(success.max(0).mean()),
         "episodes": _NUM_ENVS.value, "episode_length": _LENGTH.value, "noise": _NOISE.value,
         "impl": env.impl, "wall_s": wall,
+        "impratio": env.config.impratio, "solver_iterations": env.config.solver_iterations,
+        "held_cube_creep_mm_per_s": {
+            "median": float(np.median(measured)) if measured.size else None,
+            "worst": float(np.min(measured)) if measured.size else None,
+            "envs": int(measured.size)},
         "mean_return": {n: float(rew[:, :, i].sum(0).mean()) for i, n in enumerate(env.task_names)},
     }
     print("%-6s success at episode end %.3f, ever %.3f over %d episodes (%.0f s, impl=%s)"
           % (task, results[task]["success_final"], results[task]["success_ever"],
              _NUM_ENVS.value, wall, env.impl))
+    if measured.size:
+      print("       held cube creeps %.2f mm/s (median; worst %.2f) over %d carried envs"
+            % (np.median(measured), np.min(measured), measured.size))
     if _GIF.value:
       try:
         path = write_gif(env, qpos, _GIF.value.format(task=task), _GIF_CAMERAS.value,

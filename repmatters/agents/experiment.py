@@ -57,28 +57,7 @@ LEGACY_ENV_OVERRIDES = ("impratio=1", "solver_iterations=5")
 def parse_env_overrides(assignments) -> Dict[str, Any]:
   """['name=value', ...] -> {name: value} typed as repmatters.sim.env.default_config's field."""
   from repmatters.sim import env as env_lib  # pylint: disable=g-import-not-at-top
-  defaults = env_lib.default_config()
-  out = {}
-  for assignment in assignments:
-    if "=" not in assignment:
-      raise ValueError("env override %r is not name=value" % assignment)
-    name, text = (x.strip() for x in assignment.split("=", 1))
-    if name not in defaults:
-      raise ValueError("unknown env config key %r: choose from %s"
-                       % (name, ", ".join(sorted(defaults.keys()))))
-    current = defaults[name]
-    if isinstance(current, bool):
-      out[name] = text.lower() in ("1", "true", "yes", "on")
-    elif isinstance(current, int):
-      out[name] = int(float(text))
-    elif isinstance(current, float):
-      out[name] = float(text)
-    elif isinstance(current, str):
-      out[name] = text
-    else:
-      raise ValueError("env config key %r (%s) cannot be set from the command line"
-                       % (name, type(current).__name__))
-  return out
+  return env_lib.parse_overrides(assignments)
 
 
 def write_spec(workdir: str, spec: Spec) -> None:

@@ -353,6 +353,32 @@ class SawyerBasketEnv:
     }
 
 
+def parse_overrides(assignments: Sequence[str]) -> Dict[str, Any]:
+  """['name=value', ...] -> {name: value}, typed as `default_config()`'s field (for flags)."""
+  defaults = default_config()
+  out = {}
+  for assignment in assignments:
+    if "=" not in assignment:
+      raise ValueError("env override %r is not name=value" % assignment)
+    name, text = (x.strip() for x in assignment.split("=", 1))
+    if name not in defaults:
+      raise ValueError("unknown env config key %r: choose from %s"
+                       % (name, ", ".join(sorted(defaults.keys()))))
+    current = defaults[name]
+    if isinstance(current, bool):
+      out[name] = text.lower() in ("1", "true", "yes", "on")
+    elif isinstance(current, int):
+      out[name] = int(float(text))
+    elif isinstance(current, float):
+      out[name] = float(text)
+    elif isinstance(current, str):
+      out[name] = text
+    else:
+      raise ValueError("env config key %r (%s) cannot be set from the command line"
+                       % (name, type(current).__name__))
+  return out
+
+
 def make_env(domain: str, config: Optional[ml_collections.ConfigDict] = None,
              cameras: Sequence[str] = (), image_size: int = 64, impl: Optional[str] = None,
              render_backend: str = "auto", **overrides) -> SawyerBasketEnv:

@@ -106,6 +106,7 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   (runs / "rep_monet" / "range_small.json").write_text("{}")
   proc = _suite(tmp_path, runs, tmp_path / "out", "study", STUDY="aux_tasks:lift:small",
                 LINK_beta_vae_disentangled="rep_beta_vae_disentangled_beta4",
+                STUDY_FLAGS="--override=updates_per_iteration=32 --eval_every_chunks=5",
                 PATH="%s:%s" % (bindir, os.environ["PATH"]))
   assert proc.returncode == 0, proc.stdout + proc.stderr
   links = runs / "representations"
@@ -113,7 +114,11 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   assert os.readlink(links / "monet") == "../rep_monet"
   assert not (links / "transporter").exists()
   assert os.readlink(links / "beta_vae_entangled_small") == "../rep_beta_vae_entangled_sizesmall"
-  assert "run_sweep.py" in (tmp_path / "calls.log").read_text()
+  sweep_call = [c for c in (tmp_path / "calls.log").read_text().splitlines()
+                if "run_sweep.py" in c and "--missing_ranges" not in c]
+  assert len(sweep_call) == 1
+  assert ("--extra_flag=--override=updates_per_iteration=32 --extra_flag=--eval_every_chunks=5"
+          in sweep_call[0])
   # The embedding ranges the slice's generated tasks need and lack (run_sweep.py
   # --missing_ranges), each computed once: not MONet's (there) nor the Transporter's (no
   # checkpoint), the untrained models' too.
