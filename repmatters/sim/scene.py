@@ -69,9 +69,10 @@ CUBE_HALF = 0.025
 CUBE_MASS = 0.1
 # Friction-to-normal impedance ratio of the contacts. MuJoCo's soft friction lets a held cube creep
 # down between the pads at a speed that falls with impratio: the lift expert's cube slips
-# 1.96 mm/s at 1 (MuJoCo's default: it falls out after about 20 s held), 0.59 at 5, 0.30 at 10
-# (CPU, impl=jax, 2026-12-13); 30 and 100 gave NaN physics with the pyramidal cone and 5
-# solver iterations. See BUILD_NOTES.md "Grasp slip".
+# 1.96 mm/s at 1 (MuJoCo's default: it falls out after about 20 s held) and 0.30 at 10 (CPU,
+# impl=jax, 4 envs, 2026-12-13); 30 and 100 gave NaN physics with the pyramidal cone and 5
+# solver iterations. The env pairs it with up to 20 solver iterations (at 5 a grasp chatters
+# while the arm lifts fast). See BUILD_NOTES.md "Grasp slip".
 IMPRATIO = 10.0
 CUBE_NAMES = ("green", "yellow", "blue")
 CUBE_RGBA = {"green": (0.1, 0.75, 0.15, 1), "yellow": (0.95, 0.8, 0.05, 1),
