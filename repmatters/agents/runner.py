@@ -204,15 +204,19 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
       if eval_every_chunks and chunks % eval_every_chunks == 0:
         eval_keys = batch_keys([jax.random.fold_in(key, chunks) for key in keys])
         main = (trainer.inputs.main_task,)
-        runs = [("eval/", None)]
-        if trainer.config.scheduler != "uniform":  # the agent as SAC-Q runs it (evaluate.py)
-          runs.append(("eval/scheduled_", state.scheduler.q_table))
-        for prefix, q_table in runs:
+        if trainer.config.scheduler == "uniform":
+          results = jax.device_get(trainer.evaluate(
+              state.learner.policy_params, state.learner.normalizer, eval_keys, tasks=main))
+          rows = [("eval/", 0)]
+        else:  # also the agent as SAC-Q runs it (evaluate.py --scheduled), in the same batch
           results = jax.device_get(trainer.evaluate(
               state.learner.policy_params, state.learner.normalizer, eval_keys, tasks=main,
-              q_table=q_table))
-          for k in range(size):
-            ev = evaluation_summary(view(results, k), trainer.task_names, main[0])
+              q_table=state.scheduler.q_table, unscheduled_too=True))
+          rows = [("eval/scheduled_", 0), ("eval/", 1)]
+        for k in range(size):
+          member = view(results, k)
+          for prefix, row in rows:
+            ev = evaluation_summary(_task_row(member, row), trainer.task_names, main[0])
             rates[k].update(_eval_rates(prefix, ev))
       for k in range(size):
         logs[k].write(summaries[k], elapsed(), rates[k])
@@ -248,6 +252,12 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     return summaries[0]
   return {"members": {w: m for w, m in zip(workdirs, summaries)}, "wall_clock_s": elapsed(),
           "chunks_run": chunks, "env_steps": float(env_steps())}
+
+
+def _task_row(results: Dict[str, Any], row: int) -> Dict[str, Any]:
+  """One row of an evaluation's task axis (its leaves [T, ...]), kept as a task axis of 1."""
+  per_env = ("intentions", "frames", "trace")   # not on the task axis
+  return {k: (v if k in per_env else v[row:row + 1]) for k, v in results.items()}
 
 
 def _eval_rates(prefix: str, ev: Dict[str, Any]) -> Dict[str, float]:

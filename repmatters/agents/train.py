@@ -322,7 +322,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
                num_envs_per_task: int = config.eval_envs,
                tasks: Optional[Sequence[int]] = None, record_frames: bool = False,
                sample_actions: bool = False, q_table: Optional[jax.Array] = None,
-               trace_envs: int = 0):
+               trace_envs: int = 0, unscheduled_too: bool = False):
     """Greedy (mean action) episodes of each listed task's policy, `num_envs_per_task` each
     (with sample_actions, actions drawn from the policy as when acting in training).
 
@@ -330,7 +330,11 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     episodes are scheduled instead, as SAC-Q acts: at each segment boundary every env runs the
     intention with the highest value in the main task's table given the intentions run so far
     (the main task where that row was never visited); `tasks` must then be the main task alone,
-    and the result adds 'intentions' int32[E, H], the sequence each env ran.
+    and the result adds 'intentions' int32[E, H], the sequence each env ran. With
+    `unscheduled_too` as well, a second row of `num_envs_per_task` envs runs the main task's
+    policy alone in the same batch (one pass over the episode for both; the results' task axis
+    is then [scheduled, main policy alone], and the first row equals the scheduled evaluation
+    alone with the same key).
 
     Returns per listed task t: 'returns' [T, K] mean episode return of every task under policy t,
     'success' [T] main-task success at the episode's last step, 'success_any' [T] at any step,
@@ -344,11 +348,16 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     n envs at every step: 'tcp_z', 'green_z' [T, n] (m), 'grasp', 'finger_ticks' [T, n] and
     'action' [T, n, A].
     """
-    task_ids = jnp.asarray(tuple(range(num_tasks)) if tasks is None else tuple(tasks), jnp.int32)
+    scheduled = q_table is not None
+    if unscheduled_too and not scheduled:
+      raise ValueError("unscheduled_too adds unscheduled episodes to a scheduled evaluation: "
+                       "pass q_table")
+    listed = tuple(range(num_tasks)) if tasks is None else tuple(tasks)
+    task_ids = jnp.asarray(listed * (2 if unscheduled_too else 1), jnp.int32)
     num_listed = task_ids.shape[0]
     total = num_listed * num_envs_per_task
     intention = jnp.repeat(task_ids, num_envs_per_task)  # [E]
-    scheduled = q_table is not None
+    follows_table = jnp.arange(total) < (num_envs_per_task if unscheduled_too else total)  # [E]
     if trace_envs and not hasattr(env, "privileged"):
       raise ValueError("trace_envs needs an env with privileged state (the Sawyer cell)")
     if scheduled and tuple(tasks or ()) != (inputs.main_task,):
@@ -367,7 +376,9 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       (env_state, alive, returns, success, success_any, tail, final_reward, intention,
        history) = carry
       if scheduled:
-        intention, history = greedy_schedule(q_table, t, intention, history)
+        next_intention, next_history = greedy_schedule(q_table, t, intention, history)
+        intention = jnp.where(follows_table, next_intention, intention)
+        history = jnp.where(follows_table[:, None], next_history, history)
       agent_obs = _sanitize(observe(env_state.obs))
       mean, std = learner.policy_apply(params, norm, agent_obs)
       action = _select_head(mean, intention)
@@ -438,13 +449,15 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     # Commit to the device, as restored checkpoints are, so `chunk` compiles once for both.
     return jax.device_put(jit_init(key), jax.devices()[0])
 
-  static = ("num_envs_per_task", "tasks", "record_frames", "sample_actions", "trace_envs")
+  static = ("num_envs_per_task", "tasks", "record_frames", "sample_actions", "trace_envs",
+            "unscheduled_too")
   jit_evaluate = jax.jit(evaluate, static_argnames=static)
 
   def evaluate_members(policy_params: Any, normalizer: Any, keys: jax.Array,
                        num_envs_per_task: int = config.eval_envs,
                        tasks: Optional[Sequence[int]] = None, record_frames: bool = False,
-                       sample_actions: bool = False, q_table: Optional[jax.Array] = None):
+                       sample_actions: bool = False, q_table: Optional[jax.Array] = None,
+                       unscheduled_too: bool = False):
     """`evaluate` of each member in turn (its params, normalizer, key and q_table [P, ...]);
     results [P, ...]. Member after member, since each evaluation steps its own envs."""
     results = []
@@ -453,7 +466,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       results.append(jit_evaluate(
           pick(policy_params), pick(normalizer), keys[k], num_envs_per_task=num_envs_per_task,
           tasks=tasks, record_frames=record_frames, sample_actions=sample_actions,
-          q_table=None if q_table is None else q_table[k]))
+          q_table=None if q_table is None else q_table[k], unscheduled_too=unscheduled_too))
     return jax.tree.map(lambda *xs: jnp.stack(xs), *results)
 
   return Trainer(

@@ -103,6 +103,31 @@ def test_scheduled_episodes_follow_the_tables_best_row_then_the_main_task():
                      q_table=jnp.asarray(q))
 
 
+def test_scheduled_and_unscheduled_episodes_in_one_batch():
+  config = TINY.replace(scheduler="sacq")
+  trainer = train_lib.make_train(config, PointMass(episode_length=12))
+  state = trainer.init(jax.random.PRNGKey(0))
+  q = np.zeros((1, trainer.scheduler.num_segments, trainer.scheduler.num_prefixes, 3), np.float32)
+  q[0, 0, 0] = [0.1, 0.3, 0.2]          # 'right', then 'near', then the main task (above)
+  q[0, 1, 2] = [0.4, 0.0, 0.1]
+  ev = lambda n, **kw: jax.device_get(trainer.evaluate(
+      state.learner.policy_params, state.learner.normalizer, jax.random.PRNGKey(1),
+      num_envs_per_task=n, tasks=(2,), **kw))
+  both = ev(1, q_table=jnp.asarray(q), unscheduled_too=True)
+  scheduled = ev(1, q_table=jnp.asarray(q))
+  np.testing.assert_array_equal(both["tasks"], [2, 2])
+  # Row 0 is the scheduled evaluation alone (same reset key); row 1 runs the main policy.
+  np.testing.assert_array_equal(both["intentions"], [[1, 0, 2], [-1, -1, -1]])
+  np.testing.assert_allclose(both["returns"][0], scheduled["returns"][0], rtol=1e-6)
+  # Row 1's env has reset key child 1: the greedy evaluation of envs (0, 1) less that of env 0.
+  greedy_1, greedy_2 = ev(1), ev(2)
+  np.testing.assert_allclose(both["returns"][1],
+                             2 * greedy_2["returns"][0] - greedy_1["returns"][0], rtol=1e-5,
+                             atol=1e-5)
+  with np.testing.assert_raises(ValueError):
+    ev(1, unscheduled_too=True)
+
+
 class PrivilegedPointMass(PointMass):
   """Point mass with the Sawyer cell's privileged keys: the TCP is (x, y, step), the green cube
   sits at height x."""
