@@ -39,33 +39,6 @@ _GIF_EVERY = flags.DEFINE_integer("gif_every", 4, "render every k-th step")
 _JSON = flags.DEFINE_string("json_out", None, "write the success rates as JSON here")
 _ENV_OVERRIDE = flags.DEFINE_multi_string("env_override", [], "sim config overrides, name=value")
 
-CREEP_SETTLE_STEPS = 20   # carried steps skipped after the grasp, while the pads settle
-CREEP_MIN_STEPS = 60      # shorter carries give no creep figure
-
-
-def creep_mm_per_s(phase: np.ndarray, grasp: np.ndarray, held_z: np.ndarray,
-                   control_dt: float) -> np.ndarray:
-  """f32[N]: per env, the rate (mm/s, negative: down) of the held cube's height relative to the
-  pinch point over the env's longest stretch of CARRY steps with a grasp (the first
-  CREEP_SETTLE_STEPS skipped); NaN for an env without a stretch of CREEP_MIN_STEPS.
-  phase, grasp, held_z: [T, N]."""
-  steps, n = phase.shape
-  out = np.full(n, np.nan, np.float32)
-  for e in range(n):
-    carried = (phase[:, e] == expert.CARRY) & (grasp[:, e] > 0.5)
-    best, start = (0, 0), None
-    for t in range(steps + 1):
-      if t < steps and carried[t]:
-        start = t if start is None else start
-      elif start is not None:
-        best = max(best, (t - start, start), key=lambda x: x[0])
-        start = None
-    length, first = best
-    if length >= CREEP_MIN_STEPS:
-      a, b = first + CREEP_SETTLE_STEPS, first + length - 1
-      out[e] = (held_z[b, e] - held_z[a, e]) / ((b - a) * control_dt) * 1000.0
-  return out
-
 
 def rollout(env, key, num_envs, length, noise, chunk):
   """Runs the expert; returns (success[T, N], rewards[T, N, K], qpos of env 0 [T, nq],
@@ -123,7 +96,7 @@ def main(_):
         env, jax.random.PRNGKey(_SEED.value), _NUM_ENVS.value, _LENGTH.value, _NOISE.value,
         _CHUNK.value)
     wall = time.time() - t0
-    creep = creep_mm_per_s(phase, grasp, held_z, env.config.control_dt)
+    creep = expert.creep_mm_per_s(phase, grasp, held_z, env.config.control_dt)
     measured = creep[np.isfinite(creep)]
     results[task] = {
         "success_final": float(success[-1].mean()), "success_ever": float(success.max(0).mean()),

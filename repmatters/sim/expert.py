@@ -165,3 +165,33 @@ def rollout(env, key: jax.Array, num_envs: int, num_steps: int, noise: float = 0
 
   (state, _), out = jax.lax.scan(body, (state, ex), jax.random.split(k_act, num_steps))
   return state, out
+
+
+# The creep of a held cube: how fast it slides down between the pads while carried (MuJoCo's soft
+# friction; BUILD_NOTES.md "Grasp slip").
+CREEP_SETTLE_STEPS = 20   # carried steps skipped after the grasp, while the pads settle
+CREEP_MIN_STEPS = 60      # shorter carries give no creep figure
+
+
+def creep_mm_per_s(phase: np.ndarray, grasp: np.ndarray, held_z: np.ndarray,
+                   control_dt: float) -> np.ndarray:
+  """f32[N]: per env, the rate (mm/s, negative: down) of the held cube's height relative to the
+  pinch point over the env's longest stretch of CARRY steps with a grasp (the first
+  CREEP_SETTLE_STEPS skipped); NaN for an env without a stretch of CREEP_MIN_STEPS.
+  phase, grasp, held_z: [T, N]."""
+  steps, n = phase.shape
+  out = np.full(n, np.nan, np.float32)
+  for e in range(n):
+    carried = (phase[:, e] == CARRY) & (grasp[:, e] > 0.5)
+    best, start = (0, 0), None
+    for t in range(steps + 1):
+      if t < steps and carried[t]:
+        start = t if start is None else start
+      elif start is not None:
+        best = max(best, (t - start, start), key=lambda x: x[0])
+        start = None
+    length, first = best
+    if length >= CREEP_MIN_STEPS:
+      a, b = first + CREEP_SETTLE_STEPS, first + length - 1
+      out[e] = (held_z[b, e] - held_z[a, e]) / ((b - a) * control_dt) * 1000.0
+  return out

@@ -1,9 +1,11 @@
 """Sweep definitions: slices, and every run expands to flags train_agent accepts."""
 
-import pytest
-from absl import flags
+import subprocess
+import sys
 
-from tests.experiments._load import load
+import pytest
+
+from tests.experiments._load import ROOT, load
 
 sweeps = load("run_sweep").sweeps
 
@@ -62,23 +64,39 @@ def test_representation_dirs_match_the_library():
   assert runs["lift-state"].representation_dir("R") == ""
 
 
-def test_every_run_parses_as_train_agent_flags():
-  load("train_agent")  # defines train_agent's flags on absl's FLAGS
-  fv = flags.FLAGS
-  try:
-    for sweep in sweeps.registry().values():
-      for run in sweep.runs:
-        argv = run.train_flags(1, sweep.budget, "/tmp/w", "R")
-        fv(["train_agent"] + argv)  # raises on an unknown flag or a bad enum / int
-        assert fv.workdir == "/tmp/w" and fv.seed == 1
-        assert fv.total_env_steps == sweep.budget.env_steps
-        assert fv.task == run.tag.get("task", fv.task)
-        assert fv.task in ("lift", "stack", "push", "point_mass")
-        if run.representation in sweeps.TRAINED:
-          assert fv.representation_dir.startswith("R/")
-        fv.unparse_flags()
-  finally:
+# Run in a child process: train_agent defines its flags on absl's global FLAGS when imported,
+# and another binary's module-level flags (generate_dataset's --num_envs) in the same pytest
+# worker would clash with them.
+_PARSE_EVERY_RUN = """
+import sys
+sys.path.insert(0, "experiments")
+from absl import flags
+import train_agent  # noqa: F401  (defines its flags)
+from run_sweep import sweeps
+fv = flags.FLAGS
+count = 0
+for sweep in sweeps.registry().values():
+  for run in sweep.runs:
+    argv = run.train_flags(1, sweep.budget, "/tmp/w", "R")
+    fv(["train_agent"] + argv)  # raises on an unknown flag or a bad enum / int
+    assert fv.workdir == "/tmp/w" and fv.seed == 1, run.name
+    assert fv.total_env_steps == sweep.budget.env_steps, run.name
+    assert fv.task == run.tag.get("task", fv.task), run.name
+    assert fv.task in ("lift", "stack", "push", "point_mass"), run.name
+    if run.representation in sweeps.TRAINED:
+      assert fv.representation_dir.startswith("R/"), run.name
     fv.unparse_flags()
+    count += 1
+print("parsed", count)
+"""
+
+
+def test_every_run_parses_as_train_agent_flags():
+  proc = subprocess.run([sys.executable, "-c", _PARSE_EVERY_RUN], cwd=ROOT, capture_output=True,
+                        text=True, timeout=300, check=False)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+  total = sum(len(s.runs) for s in sweeps.registry().values())
+  assert proc.stdout.split()[-1] == str(total)
 
 
 def test_input_runs_are_runnable():

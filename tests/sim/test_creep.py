@@ -1,11 +1,8 @@
-"""rollout.py's creep of a held cube: the rate over the longest carried stretch."""
+"""The creep of a held cube (rollout.py's report): the rate over the longest carried stretch."""
 
 import numpy as np
 
 from repmatters.sim import expert
-from tests.experiments._load import load
-
-rollout = load("rollout")
 
 
 def test_creep_over_the_longest_carried_stretch():
@@ -24,7 +21,7 @@ def test_creep_over_the_longest_carried_stretch():
   held_z[100:, 1] = np.where(np.arange(100) < 10, -0.0005 * np.arange(100), -0.005)
   # env 2: carries without a grasp: no figure.
   phase[:, 2] = expert.CARRY
-  creep = rollout.creep_mm_per_s(phase, grasp, held_z, dt)
+  creep = expert.creep_mm_per_s(phase, grasp, held_z, dt)
   np.testing.assert_allclose(creep[0], -20.0, rtol=1e-5)
   np.testing.assert_allclose(creep[1], 0.0, atol=1e-6)
   assert np.isnan(creep[2])
