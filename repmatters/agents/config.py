@@ -30,6 +30,9 @@ class Config:
 
   # MPO.
   num_samples: int = 20
+  # dtype of the target critic on the E-step's sampled actions ("float32" | "bfloat16"); the
+  # critic's own loss stays float32.
+  sampled_q_dtype: str = "float32"
   epsilon: float = 0.1  # E-step KL bound (temperature dual).
   epsilon_mean: float = 1e-3  # per action dimension.
   epsilon_stddev: float = 1e-5  # per action dimension.

@@ -66,7 +66,7 @@ def critic_loss(critic_params: Any, critic_apply: Any, obs: Any, actions: jax.Ar
 
 def make_learner(config: Config, num_tasks: int, action_size: int) -> Learner:
   """Builds the learner for K = num_tasks heads and A = action_size."""
-  policy_net, critic_net = make_networks(config, num_tasks, action_size)
+  policy_net, critic_net, sampled_critic_net = make_networks(config, num_tasks, action_size)
   policy_opt = _optimizer(config.learning_rate, config.max_grad_norm)
   critic_opt = _optimizer(config.learning_rate, config.max_grad_norm)
   dual_opt = optax.adam(config.dual_learning_rate)
@@ -79,6 +79,11 @@ def make_learner(config: Config, num_tasks: int, action_size: int) -> Learner:
   def critic_apply(params, normalizer, obs, actions):
     obs = normalizer_lib.normalize(normalizer, obs, config.normalize_observations)
     return critic_net.apply(params, obs, actions)
+
+  def sampled_critic_apply(params, normalizer, obs, actions):
+    """critic_apply in Config.sampled_q_dtype (the same params), for the sampled actions."""
+    obs = normalizer_lib.normalize(normalizer, obs, config.normalize_observations)
+    return sampled_critic_net.apply(params, obs, actions)
 
   def init(key: jax.Array, example_obs: Dict[str, jax.Array]) -> LearnerState:
     """example_obs: one observation without batch axis."""
@@ -111,7 +116,8 @@ def make_learner(config: Config, num_tasks: int, action_size: int) -> Learner:
     # Targets from the target networks (no gradient).
     target_mean, target_std = policy_apply(state.target_policy_params, norm, obs)  # [B, L+1, K, A]
     sampled = gaussian_sample(key, target_mean, target_std, (num_samples,))  # [N, B, L+1, K, A]
-    sampled_q = critic_apply(state.target_critic_params, norm, obs, sampled)  # [N, B, L+1, K]
+    sampled_q = sampled_critic_apply(state.target_critic_params, norm, obs,
+                                     sampled)  # [N, B, L+1, K]
     value = jnp.mean(sampled_q, axis=0)  # [B, L+1, K]
     stored_q = critic_apply(state.target_critic_params, norm, obs, actions)  # [B, L+1, K]
     log_rhos = gaussian_log_prob(target_mean, target_std, actions) - batch["log_prob"][..., None]

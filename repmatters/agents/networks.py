@@ -11,7 +11,7 @@ concatenated as is.
 """
 
 import math
-from typing import Dict, Sequence, Tuple
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import flax.linen as nn
 import jax
@@ -34,6 +34,7 @@ class MultiHeadDense(nn.Module):
   num_heads: int
   features: int
   shared_input: bool
+  dtype: Optional[Any] = None  # computation dtype (params stay float32); None: the inputs'
 
   @nn.compact
   def __call__(self, x: jax.Array) -> jax.Array:
@@ -42,6 +43,8 @@ class MultiHeadDense(nn.Module):
                                                    out_axis=-1, batch_axis=(0,))
     kernel = self.param("kernel", kernel_init, (self.num_heads, in_size, self.features))
     bias = self.param("bias", nn.initializers.zeros, (self.num_heads, self.features))
+    if self.dtype is not None:
+      x, kernel, bias = (v.astype(self.dtype) for v in (x, kernel, bias))
     if self.shared_input:
       y = jnp.einsum("...d,kdf->...kf", x, kernel)
     else:
@@ -115,19 +118,24 @@ class MultiTaskCritic(nn.Module):
   """
   config: Config
   num_tasks: int
+  # Computation dtype of the per-action layers (the observation part stays float32; params are
+  # float32 either way): bfloat16 for the target critic on sampled actions
+  # (Config.sampled_q_dtype), whose [N, B, L+1, K, 400] activations dominate the update.
+  dtype: Any = jnp.float32
 
   @nn.compact
   def __call__(self, obs: Observation, actions: jax.Array) -> jax.Array:
     cfg = self.config
     emb = ObservationEncoder(cfg)(obs)  # [*B, D]
     obs_part = nn.Dense(cfg.critic_torso_size, name="torso_obs")(emb)  # [*B, 400]
-    act_part = nn.Dense(cfg.critic_torso_size, use_bias=False, name="torso_action")(
-        jnp.tanh(actions))  # [..., *B, K, 400]
-    x = obs_part[..., None, :] + act_part
-    x = jnp.tanh(nn.LayerNorm()(x))
-    h = nn.elu(MultiHeadDense(self.num_tasks, cfg.critic_head_size, shared_input=False)(x))
-    q = MultiHeadDense(self.num_tasks, 1, shared_input=False)(h)  # [..., *B, K, 1]
-    return q[..., 0]
+    act_part = nn.Dense(cfg.critic_torso_size, use_bias=False, name="torso_action",
+                        dtype=self.dtype)(jnp.tanh(actions.astype(self.dtype)))  # [..., *B, K, 400]
+    x = obs_part[..., None, :].astype(self.dtype) + act_part
+    x = jnp.tanh(nn.LayerNorm(dtype=self.dtype)(x))
+    h = nn.elu(MultiHeadDense(self.num_tasks, cfg.critic_head_size, shared_input=False,
+                              dtype=self.dtype)(x))
+    q = MultiHeadDense(self.num_tasks, 1, shared_input=False, dtype=self.dtype)(h)  # [..., K, 1]
+    return q[..., 0].astype(jnp.float32)
 
 
 # Diagonal Gaussians as (mean, std) pairs; the last axis is the action dimension.
@@ -152,6 +160,14 @@ def gaussian_sample(key: jax.Array, mean: jax.Array, std: jax.Array,
   return mean + std * noise
 
 
+SAMPLED_Q_DTYPES = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
+
+
 def make_networks(config: Config, num_tasks: int, action_size: int):
-  """Returns (policy, critic) flax modules."""
-  return (MultiTaskPolicy(config, num_tasks, action_size), MultiTaskCritic(config, num_tasks))
+  """Returns (policy, critic, sampled-action critic) flax modules; the last has the critic's
+  params and computes in Config.sampled_q_dtype."""
+  if config.sampled_q_dtype not in SAMPLED_Q_DTYPES:
+    raise ValueError("sampled_q_dtype must be one of %s, got %r"
+                     % (sorted(SAMPLED_Q_DTYPES), config.sampled_q_dtype))
+  return (MultiTaskPolicy(config, num_tasks, action_size), MultiTaskCritic(config, num_tasks),
+          MultiTaskCritic(config, num_tasks, dtype=SAMPLED_Q_DTYPES[config.sampled_q_dtype]))

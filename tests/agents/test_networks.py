@@ -105,3 +105,37 @@ def test_gaussian_helpers_match_closed_forms():
   samples = gaussian_sample(jax.random.PRNGKey(0), mean, std, (20000,))
   np.testing.assert_allclose(jnp.mean(samples, 0), mean, atol=0.05)
   np.testing.assert_allclose(jnp.std(samples, 0), std, rtol=0.05)
+
+
+def test_bfloat16_sampled_critic_shares_params_and_stays_close():
+  obs = {"features": jax.random.normal(jax.random.PRNGKey(0), (4, 6))}
+  actions = jax.random.uniform(jax.random.PRNGKey(1), (5, 4, 3, 2), minval=-1, maxval=1)
+  full = MultiTaskCritic(SMALL, 3)
+  low = MultiTaskCritic(SMALL, 3, dtype=jnp.bfloat16)
+  params = full.init(jax.random.PRNGKey(2), obs, actions)
+  # The same params pytree serves both (bfloat16 only inside the computation).
+  assert (jax.tree.structure(low.init(jax.random.PRNGKey(2), obs, actions))
+          == jax.tree.structure(params))
+  q, q_low = full.apply(params, obs, actions), low.apply(params, obs, actions)
+  assert q.dtype == q_low.dtype == jnp.float32 and q.shape == q_low.shape == (5, 4, 3)
+  assert not np.array_equal(np.asarray(q), np.asarray(q_low))   # really computed in bfloat16
+  np.testing.assert_allclose(q_low, q, atol=0.05 * float(jnp.max(jnp.abs(q))) + 1e-3)
+
+
+def test_learner_update_with_bfloat16_sampled_q():
+  from repmatters.agents import train as train_lib  # pylint: disable=import-outside-toplevel
+  from repmatters.agents.point_mass import PointMass  # pylint: disable=import-outside-toplevel
+  config = Config(policy_torso_size=16, policy_head_size=8, critic_torso_size=16,
+                  critic_head_size=8, num_envs=4, unroll_length=4, updates_per_iteration=2,
+                  iterations_per_chunk=4, batch_size=4, num_samples=3, replay_capacity=256,
+                  min_replay_steps=16, scheduler="uniform", sampled_q_dtype="bfloat16")
+  trainer = train_lib.make_train(config, PointMass(episode_length=8))
+  state, metrics = trainer.chunk(trainer.init(jax.random.PRNGKey(0)))
+  assert int(state.learner.num_updates) > 0
+  assert all(np.all(np.isfinite(np.asarray(v))) for v in jax.tree.leaves(metrics))
+  try:
+    train_lib.make_train(config.replace(sampled_q_dtype="float16"), PointMass(episode_length=8))
+  except ValueError as e:
+    assert "sampled_q_dtype" in str(e)
+  else:
+    raise AssertionError("an unknown sampled_q_dtype was accepted")
