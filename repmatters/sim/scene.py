@@ -190,7 +190,8 @@ def scene_xml(timestep: float = 0.005, iterations: int = 5, ls_iterations: int =
 <mujoco model="sawyer_basket">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep}" integrator="implicitfast" iterations="{iterations}"
-          ls_iterations="{ls_iterations}" cone="pyramidal" impratio="{impratio:g}" solver="Newton">
+          ls_iterations="{ls_iterations}" cone="pyramidal" impratio="{impratio:g}"
+          solver="Newton">
     <flag eulerdamp="disable"/>
   </option>
   <visual><headlight ambient="0.3 0.3 0.3" diffuse="0.4 0.4 0.4"/><global offwidth="640" offheight="480"/></visual>
