@@ -55,9 +55,8 @@ def rollout(env, key, num_envs, length, noise, chunk):
           s, e, jax.random.split(k, num_envs))
       s = jax.vmap(env.step)(s, a)
       p = jax.vmap(env.privileged)(s)
-      held_z = jnp.sum(p["grasped_cube"] * p["cube_pos"][..., 2], -1) - p["tcp"][:, 2]
       return (s, e), (s.info["success"], s.rewards, s.data.qpos[0], e["phase"], p["grasp"],
-                      held_z)
+                      expert.held_cube_z(p))
     return jax.lax.scan(body, (state, ex), jax.random.split(key, chunk))
 
   outs = []

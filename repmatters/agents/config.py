@@ -7,6 +7,8 @@ round-trips through JSON for checkpoints and the evaluation binary.
 import dataclasses
 from typing import Any, Dict, Tuple
 
+from repmatters import overrides
+
 
 @dataclasses.dataclass(frozen=True)
 class Config:
@@ -88,21 +90,7 @@ class Config:
 
 def parse_override(config: Config, assignment: str) -> Config:
   """Applies one 'name=value' string, converting the value to the field's type."""
-  if "=" not in assignment:
-    raise ValueError("override %r is not name=value" % assignment)
-  name, text = assignment.split("=", 1)
-  name = name.strip()
+  name, text = overrides.split_assignment(assignment)
   if not hasattr(config, name):
     raise ValueError("unknown config field %r" % name)
-  current = getattr(config, name)
-  if isinstance(current, bool):
-    value = text.strip().lower() in ("1", "true", "yes", "on")
-  elif isinstance(current, int):
-    value = int(float(text))
-  elif isinstance(current, float):
-    value = float(text)
-  elif isinstance(current, tuple):
-    value = tuple(int(v) for v in text.split(":") if v)
-  else:
-    value = text
-  return config.replace(**{name: value})
+  return config.replace(**{name: overrides.typed_like(getattr(config, name), text)})

@@ -54,12 +54,6 @@ class Spec:
 LEGACY_ENV_OVERRIDES = ("impratio=1", "solver_iterations=5")
 
 
-def parse_env_overrides(assignments) -> Dict[str, Any]:
-  """['name=value', ...] -> {name: value} typed as repmatters.sim.env.default_config's field."""
-  from repmatters.sim import env as env_lib  # pylint: disable=g-import-not-at-top
-  return env_lib.parse_overrides(assignments)
-
-
 def write_spec(workdir: str, spec: Spec) -> None:
   os.makedirs(workdir, exist_ok=True)
   with open(os.path.join(workdir, SPEC_FILE), "w") as f:
@@ -115,7 +109,7 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
   except (ImportError, AttributeError) as e:
     raise RuntimeError("repmatters.sim.make_env is not available yet (%s)" % e) from e
   kwargs = {"impl": impl}
-  kwargs.update(parse_env_overrides(spec.env_overrides))
+  kwargs.update(sim.env.parse_overrides(spec.env_overrides))
   if with_cameras:
     kwargs["cameras"] = tuple(spec.cameras) or default_cameras(spec)
     kwargs["image_size"] = spec.image_size

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
+from repmatters import overrides
 from repmatters.sim import controller, kinematics, rewards, scene
 from repmatters.sim.types import State
 
@@ -104,7 +105,7 @@ class SawyerBasketEnv:
     self.action_size = 5
     self.impl = resolve_impl(config.impl)
     self.mj_model = scene.build_mj_model(config.timestep, config.solver_iterations,
-                                         config.ls_iterations, config.get("impratio", 1.0))
+                                         config.ls_iterations, config.impratio)
     self.n_substeps = int(round(config.control_dt / config.timestep))
     if abs(self.n_substeps * config.timestep - config.control_dt) > 1e-9:
       raise ValueError("control_dt must be a multiple of timestep")
@@ -358,24 +359,14 @@ def parse_overrides(assignments: Sequence[str]) -> Dict[str, Any]:
   defaults = default_config()
   out = {}
   for assignment in assignments:
-    if "=" not in assignment:
-      raise ValueError("env override %r is not name=value" % assignment)
-    name, text = (x.strip() for x in assignment.split("=", 1))
+    name, text = overrides.split_assignment(assignment, "env override")
     if name not in defaults:
       raise ValueError("unknown env config key %r: choose from %s"
                        % (name, ", ".join(sorted(defaults.keys()))))
-    current = defaults[name]
-    if isinstance(current, bool):
-      out[name] = text.lower() in ("1", "true", "yes", "on")
-    elif isinstance(current, int):
-      out[name] = int(float(text))
-    elif isinstance(current, float):
-      out[name] = float(text)
-    elif isinstance(current, str):
-      out[name] = text
-    else:
-      raise ValueError("env config key %r (%s) cannot be set from the command line"
-                       % (name, type(current).__name__))
+    try:
+      out[name] = overrides.typed_like(defaults[name], text.strip())
+    except TypeError as e:
+      raise ValueError("env config key %r: %s" % (name, e)) from e
   return out
 
 

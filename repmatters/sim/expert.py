@@ -169,6 +169,13 @@ def rollout(env, key: jax.Array, num_envs: int, num_steps: int, noise: float = 0
 
 # The creep of a held cube: how fast it slides down between the pads while carried (MuJoCo's soft
 # friction; BUILD_NOTES.md "Grasp slip").
+def held_cube_z(privileged: Dict[str, jax.Array]) -> jax.Array:
+  """The grasped cube's height above the pinch point (m; 0 - tcp z when none is held), from
+  `env.privileged` (single env or batched)."""
+  p = privileged
+  return jnp.sum(p["grasped_cube"] * p["cube_pos"][..., 2], -1) - p["tcp"][..., 2]
+
+
 CREEP_SETTLE_STEPS = 20   # carried steps skipped after the grasp, while the pads settle
 CREEP_MIN_STEPS = 60      # shorter carries give no creep figure
 

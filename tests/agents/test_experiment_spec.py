@@ -29,18 +29,18 @@ def test_specs_written_before_env_overrides_keep_their_physics(tmp_path):
     json.dump(legacy, f)
   spec = experiment.read_spec(str(tmp_path))
   assert tuple(spec.env_overrides) == experiment.LEGACY_ENV_OVERRIDES
-  assert experiment.parse_env_overrides(spec.env_overrides) == {"impratio": 1.0,
+  assert env_lib.parse_overrides(spec.env_overrides) == {"impratio": 1.0,
                                                                 "solver_iterations": 5}
 
 
 def test_parse_env_overrides_types_and_errors():
-  parsed = experiment.parse_env_overrides(["impratio=2.5", "solver_iterations=12.0",
+  parsed = env_lib.parse_overrides(["impratio=2.5", "solver_iterations=12.0",
                                            "impl=jax"])
   assert parsed == {"impratio": 2.5, "solver_iterations": 12, "impl": "jax"}
   assert isinstance(parsed["solver_iterations"], int)
   with pytest.raises(ValueError, match="unknown env config key"):
-    experiment.parse_env_overrides(["impratoi=2"])
+    env_lib.parse_overrides(["impratoi=2"])
   with pytest.raises(ValueError, match="name=value"):
-    experiment.parse_env_overrides(["impratio"])
+    env_lib.parse_overrides(["impratio"])
   with pytest.raises(ValueError, match="point_mass"):
     experiment.make_env(experiment.Spec(task="point_mass", env_overrides=["impratio=2"]))

@@ -23,15 +23,15 @@ def test_lift_expert_succeeds():
 
   ever = np.zeros(n)
   phases = set()
-  held = []   # per step: cube height below the pinch point (m) while carried with a grasp
+  trace = []   # per step: (phase, grasp, held cube height above the pinch point), each [n]
   privileged = jax.jit(jax.vmap(env.privileged))
   for t in range(200):
     state, ex = step(state, ex, jax.random.PRNGKey(t))
     ever = np.maximum(ever, np.asarray(state.info["success"]))
     phases.update(np.asarray(ex["phase"]).tolist())
     p = privileged(state)
-    carried = (np.asarray(ex["phase"]) == expert.CARRY) & (np.asarray(p["grasp"]) > 0.5)
-    held.append(np.where(carried, np.asarray(p["cube_pos"][:, 0, 2] - p["tcp"][:, 2]), np.nan))
+    trace.append((np.asarray(ex["phase"]), np.asarray(p["grasp"]),
+                  np.asarray(expert.held_cube_z(p))))
   assert ever.min() == 1.0, ever
   assert {expert.APPROACH, expert.DESCEND, expert.CLOSE, expert.CARRY} <= phases
   # Still holding the cube high at the end.
@@ -40,10 +40,9 @@ def test_lift_expert_succeeds():
   # Grasp slip: MuJoCo's soft friction lets a held cube creep down between the pads; with the
   # default impratio (1) it creeps 1.96 mm/s and falls out after about 20 s; the scene's
   # impratio (10) brings that to 0.30 mm/s (BUILD_NOTES.md "Grasp slip").
-  held = np.array(held)  # [T, n]
+  phase, grasp, held_z = (np.stack(x) for x in zip(*trace))  # [T, n] each
+  creep = expert.creep_mm_per_s(phase, grasp, held_z, env.config.control_dt)
   for e in range(n):
-    steps = np.where(np.isfinite(held[:, e]))[0]
-    assert len(steps) > 60, "env %d carried the cube only %d steps" % (e, len(steps))
-    a, b = steps[20], steps[-1]   # after the grasp has settled
-    slip_mm_per_s = (held[b, e] - held[a, e]) / ((b - a) * env.config.control_dt) * 1000
-    assert slip_mm_per_s > -0.8, "env %d: the held cube slips %.2f mm/s" % (e, slip_mm_per_s)
+    assert np.isfinite(creep[e]), "env %d carried the cube fewer than %d steps in a row" % (
+        e, expert.CREEP_MIN_STEPS)
+    assert creep[e] > -0.8, "env %d: the held cube slips %.2f mm/s" % (e, creep[e])
