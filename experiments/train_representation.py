@@ -168,11 +168,11 @@ def main(argv):
   logging.set_verbosity(logging.WARNING)  # orbax logs every save at INFO
   name = representations.canonical_name(_MODEL.value)
   size = _SIZE.value
-  shared = name in ("beta_vae_disentangled", "monet", "transporter")
+  shared = representations.selects_dims(name)   # small / medium: dims of one full model
   model_size = "full" if shared else size
   over = overrides()
   rep = representations.make(name, model_size, image_size=_IMAGE_SIZE.value, **over)
-  batch_size = _BATCH_SIZE.value or DEFAULT_BATCH[name]
+  batch_size = _BATCH_SIZE.value or DEFAULT_BATCH.get(name, int(rep.config.get("batch_size", 16)))
   workdir = os.path.abspath(_WORKDIR.value)
   os.makedirs(workdir, exist_ok=True)
 

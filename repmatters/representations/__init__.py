@@ -7,7 +7,9 @@
   loss, metrics = rep.loss(params, batch, rng)
 
 Names: beta_vae_entangled, beta_vae_disentangled, monet, transporter,
-colour_segmentation, random_projection (aliases in `ALIASES`).
+colour_segmentation, random_projection (aliases in `ALIASES`), and your own models:
+`register(name, factory)` (see `registry`: binaries also find them through
+$REPMATTERS_REPRESENTATIONS or entry points).
 """
 
 import dataclasses
@@ -18,6 +20,7 @@ from repmatters.representations import interface
 from repmatters.representations import monet
 from repmatters.representations import random_projection
 from repmatters.representations import ranges
+from repmatters.representations import registry
 from repmatters.representations import transporter
 from repmatters.representations.interface import BatchSource, Representation, SIZES
 
@@ -35,11 +38,40 @@ DISENTANGLED = ("beta_vae_disentangled", "monet", "transporter", "colour_segment
 
 
 def canonical_name(name: str) -> str:
-  key = name.lower().replace("-", "_")
-  key = ALIASES.get(key, key)
-  if key not in NAMES:
-    raise ValueError(f"unknown representation {name!r}; names: {NAMES}, aliases: {sorted(ALIASES)}")
-  return key
+  key = ALIASES.get(registry.normalise(name), registry.normalise(name))
+  if key in NAMES or registry.lookup(key) is not None:
+    return key
+  raise ValueError(
+      f"unknown representation {name!r}; names: {names()}, aliases: {sorted(ALIASES)} "
+      f"(a model of your own: representations.register(name, factory) in a module named in "
+      f"${registry.ENV_VAR}, or an entry point in the group {registry.ENTRY_POINT_GROUP!r})")
+
+
+def names() -> tuple:
+  """The paper's models, then the registered ones (plugins loaded)."""
+  registry.load_plugins()
+  return NAMES + registry.names()
+
+
+def register(name: str, factory=None, *, replace: bool = False):
+  """Registers `factory(size, image_size=..., **overrides) -> Representation` as `name`.
+
+  The factory's models must carry `name` (their `.name`) and the asked `size`; for small /
+  medium, either a model of that size or, like the disentangled models here, the full model
+  with `needs_selection=True` (train_representation.py then chooses the dims). Also a
+  decorator: `@representations.register("edges")`.
+  """
+  key = registry.normalise(name)
+  if key in NAMES or key in ALIASES:
+    raise ValueError(f"{name!r} is a built-in representation name; choose another")
+  if factory is None:
+    return lambda f: registry.add(key, f, replace=replace)
+  return registry.add(key, factory, replace=replace)
+
+
+def selects_dims(name: str) -> bool:
+  """Whether `name`'s small / medium variants are dims chosen from one trained full model."""
+  return make(name, "small", image_size=32).needs_selection
 
 
 def make(name: str, size: str = "full", image_size: int = 128, **overrides) -> Representation:
@@ -50,6 +82,8 @@ def make(name: str, size: str = "full", image_size: int = 128, **overrides) -> R
   """
   name = canonical_name(name)
   interface.check_size(size)
+  if name not in NAMES:
+    return _make_registered(name, size, image_size, overrides)
   if name == "beta_vae_entangled":
     return beta_vae.make(size, entangled=True, image_size=image_size, **overrides)
   if name == "beta_vae_disentangled":
@@ -61,6 +95,20 @@ def make(name: str, size: str = "full", image_size: int = 128, **overrides) -> R
   if name == "colour_segmentation":
     return colour_segmentation.make(size, image_size=image_size, **overrides)
   return random_projection.make(size, image_size=image_size, **overrides)
+
+
+def _make_registered(name: str, size: str, image_size: int, overrides) -> Representation:
+  factory = registry.lookup(name)
+  rep = factory(size, image_size=image_size, **overrides)
+  where = "%s.%s" % (getattr(factory, "__module__", "?"), getattr(factory, "__qualname__", factory))
+  if not isinstance(rep, Representation):
+    raise TypeError(f"{where} returned {type(rep).__name__}, not a representations.Representation")
+  if rep.name != name or rep.size != size:
+    raise ValueError(f"{where} made name={rep.name!r}, size={rep.size!r} for "
+                     f"make({name!r}, {size!r}): checkpoints are reloaded by these two")
+  if rep.needs_selection and size == "full":
+    raise ValueError(f"{where}: the full model cannot need a dimension selection")
+  return rep
 
 
 _SIZE_BY_DIM = {0: "full", 2: "small", 16: "medium"}
@@ -144,5 +192,5 @@ def _load_model(name: str, directory: str, size, image_size: int):
   return rep, params
 
 
-__all__ = ["make", "load", "FrozenRepresentation", "ranges", "size_name", "canonical_name", "NAMES", "ALIASES", "DISENTANGLED", "SIZES",
+__all__ = ["make", "load", "register", "names", "selects_dims", "registry", "FrozenRepresentation", "ranges", "size_name", "canonical_name", "NAMES", "ALIASES", "DISENTANGLED", "SIZES",
            "Representation", "BatchSource"]

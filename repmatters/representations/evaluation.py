@@ -65,7 +65,8 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0,
     factors.append(np.asarray(b["factors"]))
     if rep.name == "monet" or (rep.trainable and not rep.paired):
       out = jax.device_get(rep.outputs(params, train.device_batch(b), rng))
-      mse.append(float(np.mean((out["reconstruction"] - out["images"]) ** 2)))
+      if "reconstruction" in out:  # (a registered model may have no decoder)
+        mse.append(float(np.mean((out["reconstruction"] - out["images"]) ** 2)))
       if rep.name == "monet" and "segmentation" in b:
         ari.append(metrics.foreground_ari(b["segmentation"], out["segmentation"]))
     if rep.name == "transporter" and "object_centres" in b:
@@ -86,7 +87,8 @@ def evaluate(rep, params, single, pairs, num_frames, threshold, keypoint_size=0,
   if rep.paired:
     for b in _batches(pairs, num_frames // 4):
       out = jax.device_get(rep.outputs(params, train.device_batch(b), rng))
-      mse.append(float(np.mean((out["reconstruction"] - out["images"]) ** 2)))
+      if "reconstruction" in out:  # (a registered model may have no decoder)
+        mse.append(float(np.mean((out["reconstruction"] - out["images"]) ** 2)))
   codes = np.concatenate(codes)
   raw_factors = np.concatenate(factors)
   # Metrics use the factors an image determines (cube yaws modulo their symmetry instead of

@@ -110,6 +110,8 @@ def figure(rep, out: Mapping[str, np.ndarray], max_rows: int = 8) -> np.ndarray:
     return transporter_figure(out, int(rep.config["feature_size"]), max_rows)
   if rep.name == "colour_segmentation":
     return colour_figure(out, max_rows)
+  if "reconstruction" in out:  # a registered model with a decoder
+    return vae_figure(out, max_rows)
   n = min(max_rows, len(out["images"]))
   return grid([[out["images"][i]] for i in range(n)])
 
