@@ -230,7 +230,7 @@ def main(argv):
   if not FLAGS.sweep:
     raise app.UsageError("--sweep is required")
   try:
-    sweep, runs = sweeps.resolve(FLAGS.sweep)
+    sweep, runs = sweeps.resolve(FLAGS.sweep, FLAGS.extra_representations)
   except ValueError as e:
     raise app.UsageError(str(e)) from e
   out = FLAGS.out or os.path.join("docs", "figures", sweep.name)
@@ -253,6 +253,8 @@ def define_flags() -> None:
   flags.DEFINE_string("out", None, "output path without extension (default docs/figures/<sweep>)")
   flags.DEFINE_string("metric", "success", "episodes.csv column: success | success_any | return_*")
   flags.DEFINE_integer("points", 200, "grid points of the resampled curves")
+  flags.DEFINE_list("extra_representations", [], "representations of your own that run_sweep.py "
+                    "--extra_representations added to the studies")
 
 
 if __name__ == "__main__":

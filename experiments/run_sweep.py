@@ -104,7 +104,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
               extra_flags: Sequence[str] = (), dry_run: bool = False,
               stop_on_error: bool = False,
               launcher: Callable[..., subprocess.CompletedProcess] = launch,
-              out=print, parallel: int = 1, population: bool = False) -> Dict[str, List[str]]:
+              out=print, parallel: int = 1, population: bool = False,
+              extra_representations: Sequence[str] = ()) -> Dict[str, List[str]]:
   """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}
   (lists of 'run/seed_k').
 
@@ -112,10 +113,12 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   the machine's accelerator (on a GPU, CUDA MPS lets their kernels overlap).
   population: one job per run trains all its seeds as one program
   (train_agent --num_seeds), each seed still in its own workdir.
+  extra_representations: registered representations (repmatters.representations.register)
+  added to the inputs and auxiliary-task studies.
   """
   if parallel < 1:
     raise ValueError("parallel must be >= 1, got %d" % parallel)
-  sweep, runs = sweeps.resolve(spec)
+  sweep, runs = sweeps.resolve(spec, extra_representations)
   budget = sweep.budget
   budget = sweeps.Budget(env_steps=budget_env_steps or budget.env_steps,
                          num_envs=num_envs or budget.num_envs)
@@ -235,18 +238,19 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   return result
 
 
-def missing_ranges(spec: str, representation_root: str) -> List[Tuple[str, str, str]]:
+def missing_ranges(spec: str, representation_root: str,
+                   extra_representations: Sequence[str] = ()) -> List[Tuple[str, str, str]]:
   """(model, size, directory) of every embedding range (range_<size>.json) that the generated
   tasks of the runs of `spec` need and that is not there yet, each once; trained models
   without a checkpoint directory are left out (check_run reports them)."""
   from repmatters.representations import ranges  # pylint: disable=g-import-not-at-top
-  _, runs = sweeps.resolve(spec)
+  _, runs = sweeps.resolve(spec, extra_representations)
   out = []
   for run in runs:
     if not run.aux_from_representation:
       continue
     directory = run.representation_dir(representation_root)
-    if run.representation in sweeps.TRAINED and not os.path.isdir(directory):
+    if sweeps.is_trained(run.representation) and not os.path.isdir(directory):
       continue
     size = run.range_size()
     need = (run.representation, size, directory)
@@ -260,8 +264,8 @@ def _brief(summary: Dict) -> str:
   return ", ".join("%s=%s" % (k, summary[k]) for k in keys if k in summary)
 
 
-def list_sweeps(out=print) -> None:
-  for name, sweep in sorted(sweeps.registry().items()):
+def list_sweeps(out=print, extra_representations: Sequence[str] = ()) -> None:
+  for name, sweep in sorted(sweeps.registry(extra_representations).items()):
     out("%s: %s (%d runs; default budget %d env steps x %d envs)" %
         (name, sweep.description, len(sweep.runs), sweep.budget.env_steps, sweep.budget.num_envs))
     for value, names in sorted(sweep.slices().items()):
@@ -272,23 +276,24 @@ def list_sweeps(out=print) -> None:
 
 def main(argv):
   del argv
+  extra = FLAGS.extra_representations
   if FLAGS.list:
-    list_sweeps()
+    list_sweeps(extra_representations=extra)
     return 0
   if not FLAGS.sweep:
     raise app.UsageError("--sweep is required (or --list)")
   try:
-    sweeps.resolve(FLAGS.sweep)
+    sweeps.resolve(FLAGS.sweep, extra)
   except ValueError as e:
     raise app.UsageError(str(e)) from e
   if FLAGS.missing_ranges:
-    for need in missing_ranges(FLAGS.sweep, FLAGS.representation_root):
+    for need in missing_ranges(FLAGS.sweep, FLAGS.representation_root, extra):
       print(" ".join(need))
     return 0
   result = run_sweep(FLAGS.sweep, FLAGS.seeds, FLAGS.root, FLAGS.budget_env_steps,
                      FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
                      FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel,
-                     population=FLAGS.population)
+                     population=FLAGS.population, extra_representations=extra)
   return 1 if result["failed"] else 0
 
 
@@ -303,6 +308,9 @@ def define_flags() -> None:
   flags.DEFINE_integer("budget_num_envs", 0, "parallel envs per run (0: the sweep's default)")
   flags.DEFINE_multi_string("extra_flag", [], "extra train_agent flag for every run, e.g. "
                             "--extra_flag=--stop_after_s=3000")
+  flags.DEFINE_list("extra_representations", [], "representations of your own "
+                    "(repmatters.representations.register; binaries find them through "
+                    "$REPMATTERS_REPRESENTATIONS) added to the inputs and aux_tasks studies")
   flags.DEFINE_bool("dry_run", False, "print the commands, run nothing")
   flags.DEFINE_bool("list", False, "list sweeps, slices and runs")
   flags.DEFINE_bool("missing_ranges", False, "print 'model size dir' for every embedding range "

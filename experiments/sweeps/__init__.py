@@ -22,6 +22,22 @@ REPRESENTATIONS = ("monet", "transporter", "beta_vae_entangled", "colour_segment
 # variant"), the disentangled ones one full model whose dims are sub-selected.
 TRAINED = ("monet", "transporter", "beta_vae_entangled")
 PER_SIZE_MODEL = ("beta_vae_entangled", "random_projection")
+
+
+def is_trained(name: str) -> bool:
+  """Whether `name` needs a checkpoint (a study model in TRAINED, or a registered trainable one)."""
+  if name in REPRESENTATIONS or not name:
+    return name in TRAINED
+  from repmatters import representations  # pylint: disable=g-import-not-at-top
+  return representations.make(name, "full", image_size=32).trainable
+
+
+def is_per_size_model(name: str) -> bool:
+  """Whether `name` has a model per size (<root>/<name>_<size>) rather than one full model."""
+  if name in REPRESENTATIONS or not name:
+    return name in PER_SIZE_MODEL
+  from repmatters import representations  # pylint: disable=g-import-not-at-top
+  return not representations.selects_dims(name)
 SIZE_DIMS = {"small": 2, "medium": 16, "full": 0}  # train_agent --representation_size
 TASKS = ("lift", "stack", "push")
 
@@ -70,11 +86,11 @@ class Run:
     """<root>/<name> (one model) or <root>/<name>_<size> (per-size models): the checkpoint of a
     trained model, and the embedding ranges (range_<size>.json, experiments/embedding_range.py)
     that generated tasks need; '' for runs that need neither (untrained model as inputs)."""
-    if not self.representation or (self.representation not in TRAINED
+    if not self.representation or (not is_trained(self.representation)
                                    and not self.aux_from_representation):
       return ""
     sub = self.representation
-    if self.representation in PER_SIZE_MODEL:
+    if is_per_size_model(self.representation):
       sub += "_" + self.representation_size
     return os.path.join(representation_root, sub)
 
@@ -151,16 +167,31 @@ def make_run(name: str, tags: Dict[str, Optional[str]], representation: str = ""
              representation=representation, representation_size=size)
 
 
-def registry() -> Dict[str, Sweep]:
+def registry(extra_representations: Sequence[str] = ()) -> Dict[str, Sweep]:
+  """The studies; `extra_representations` (registered with repmatters.representations.register)
+  join the paper's in the inputs and auxiliary-task studies, each as its own condition."""
   from . import aux_tasks, inputs, scheduling, toy  # pylint: disable=import-outside-toplevel
-  sweeps = [inputs.make(), aux_tasks.make(), scheduling.make(), toy.make()]
+  reps = REPRESENTATIONS + tuple(_check_extra(extra_representations))
+  sweeps = [inputs.make(representations=reps), aux_tasks.make(representations=reps),
+            scheduling.make(), toy.make()]
   return {s.name: s for s in sweeps}
 
 
-def resolve(spec: str) -> Tuple[Sweep, List[Run]]:
+def _check_extra(names: Sequence[str]) -> List[str]:
+  from repmatters import representations  # pylint: disable=g-import-not-at-top
+  out = []
+  for name in names:
+    name = representations.canonical_name(name)   # unknown names fail here, with the hint
+    if name in REPRESENTATIONS or name in out:
+      raise ValueError("representation %r is in the studies already" % name)
+    out.append(name)
+  return out
+
+
+def resolve(spec: str, extra_representations: Sequence[str] = ()) -> Tuple[Sweep, List[Run]]:
   """'name[:slice[:slice...]]' -> (sweep, selected runs)."""
   parts = spec.split(":")
-  sweeps = registry()
+  sweeps = registry(extra_representations)
   if parts[0] not in sweeps:
     raise ValueError("unknown sweep %r; sweeps: %s" % (parts[0], ", ".join(sorted(sweeps))))
   sweep = sweeps[parts[0]]
@@ -196,7 +227,7 @@ def check_run(run: Run, representation_root: str = "", check_files: bool = False
       problems.append("--representation_size=%d: %s" % (size, e))
   if check_files and representation_root:
     rep_dir = run.representation_dir(representation_root)
-    if rep_dir and run.representation in TRAINED and not os.path.isdir(rep_dir):
+    if rep_dir and is_trained(run.representation) and not os.path.isdir(rep_dir):
       problems.append("no representation checkpoint at %s (experiments/train_representation.py "
                       "--model=%s --workdir=%s)" % (rep_dir, run.representation, rep_dir))
     elif rep_dir and run.aux_from_representation and size_name is not None:

@@ -175,3 +175,33 @@ def test_missing_ranges_lists_each_needed_range_once(tmp_path):
   assert run_sweep.missing_ranges("aux_tasks:lift:random_projection", root) == [
       ("random_projection", "small", os.path.join(root, "random_projection_small")),
       ("random_projection", "medium", os.path.join(root, "random_projection_medium"))]
+
+
+def test_a_registered_representation_joins_the_studies(tmp_path, monkeypatch):
+  """--extra_representations: a model of one's own (examples/custom_representation.py, found
+  through $REPMATTERS_REPRESENTATIONS as a launched train_agent would) in the aux_tasks study."""
+  from repmatters.representations import registry
+  repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+  monkeypatch.setenv(registry.ENV_VAR, os.path.join(repo, "examples", "custom_representation.py"))
+  registry.load_plugins(force=True)
+  try:
+    extra = ["linear_autoencoder"]
+    _, runs = run_sweep.sweeps.resolve("aux_tasks:lift:linear_autoencoder", extra)
+    assert [r.name for r in runs] == ["lift-linear_autoencoder-small", "lift-linear_autoencoder-medium"]
+    root = str(tmp_path / "reps")
+    # A trained model with a model per size: <root>/<name>_<size>, and check_run asks for it.
+    assert runs[0].representation_dir(root) == os.path.join(root, "linear_autoencoder_small")
+    problems = run_sweep.sweeps.check_run(runs[0], root, check_files=True)
+    assert len(problems) == 1 and "train_representation.py --model=linear_autoencoder" in problems[0]
+    os.makedirs(os.path.join(root, "linear_autoencoder_small"))
+    assert ("linear_autoencoder", "small", os.path.join(root, "linear_autoencoder_small")) in \
+        run_sweep.missing_ranges("aux_tasks:lift:small", root, extra)
+    # The paper's runs are all still there, and the inputs study has the new model too.
+    assert len(run_sweep.sweeps.registry(extra)["aux_tasks"].runs) == 3 * (2 + 6 * 2)
+    assert len(run_sweep.sweeps.registry(extra)["inputs"].runs) == 3 * (2 + 6 * 3)
+    with pytest.raises(ValueError, match="in the studies already"):
+      run_sweep.sweeps.resolve("aux_tasks", ["monet"])
+    with pytest.raises(ValueError, match="unknown representation"):
+      run_sweep.sweeps.resolve("aux_tasks", ["no_such_model"])
+  finally:
+    registry.remove("linear_autoencoder")
