@@ -68,3 +68,32 @@ def test_a_corrupt_part_is_refused(tmp_path):
   out = _prelude(project, tmp_path)
   assert "do not match" in out.stderr
   assert not (tmp_path / "site" / ".warp").exists()
+
+
+def _wheel(path, package, init_source):
+  """A minimal pure-Python wheel of `package` whose __init__ is `init_source`."""
+  import zipfile
+  dist = "%s-1.0.dist-info" % package
+  files = {"%s/__init__.py" % package: init_source,
+           dist + "/METADATA": "Metadata-Version: 2.1\nName: %s\nVersion: 1.0\n" % package,
+           dist + "/WHEEL": "Wheel-Version: 1.0\nGenerator: test\nRoot-Is-Purelib: true\n"
+                            "Tag: py3-none-any\n"}
+  record = "".join("%s,,\n" % name for name in files) + dist + "/RECORD,,\n"
+  with zipfile.ZipFile(path, "w") as z:
+    for name, text in files.items():
+      z.writestr(name, text)
+    z.writestr(dist + "/RECORD", record)
+
+
+def test_wheels_that_do_not_import_together_stop_the_prelude(tmp_path):
+  """A staged mujoco that fails at import (as 4.1.0 beside mujoco-core 4.0.1 did) is caught
+  when the wheels are installed, not by every command after."""
+  project, _ = _bundle(tmp_path)
+  (project / ".device" / "warp_bundle").unlink()
+  (project / ".device" / "whl").mkdir()
+  _wheel(project / ".device" / "whl" / "mujoco-1.0-py3-none-any.whl", "mujoco",
+         "raise ImportError(\"Version mismatch between 'mujoco' and 'mujoco-core'\")\n")
+  out = _prelude(project, tmp_path, "echo reached")
+  assert out.returncode != 0 and "reached" not in out.stdout
+  assert "do not import together" in out.stderr
+  assert not (tmp_path / "site" / ".staged").exists()

@@ -9,8 +9,16 @@ if [ -d .device-w0 ] || [ -d .device-w1 ]; then
   for d in .device-w*; do [ -d "$d" ] && DEVICE_PARTS=$_parts bash tools/device/warp_part.sh "${d#.device-w}"; done
 fi
 if [ ! -f "$_site/.staged" ]; then
+  # Installed, then imported once: a mismatched pair (mujoco 4.1.0 beside mujoco-core 4.0.1,
+  # staged 2026-12-14) fails every later command at `import mujoco`.
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
-    --target "$_site" .device/whl/*.whl && touch "$_site/.staged" || return 1
+    --target "$_site" .device/whl/*.whl || return 1
+  if ! PYTHONPATH="$_site" python3 -c "import mujoco, mujoco.mjx"; then
+    echo "the wheels of .device/whl do not import together (ls .device/whl; keep mujoco and" \
+         "mujoco-core on one version): stage again" >&2
+    return 1
+  fi
+  touch "$_site/.staged"
 fi
 if [ -f .device/warp_bundle ] && [ ! -f "$_site/.warp" ]; then
   parts=$(sed -n 's/^parts=//p' .device/warp_bundle)
