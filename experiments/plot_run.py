@@ -48,7 +48,10 @@ def run_label(workdir: str) -> str:
 
 def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> List[str]:
   """Draws the figure; returns the written paths. Raises if no workdir has any curve."""
-  fig, axes = plt.subplots(2, 1, figsize=(7, 7))
+  curves = len(workdirs) * len(CURVES)  # legend entries at most: a panel of their own below
+  legend_h = 0.16 * curves
+  fig, (*axes, legend_ax) = plt.subplots(3, 1, figsize=(7, 7 + legend_h),
+                                         gridspec_kw={"height_ratios": [3.5, 3.5, legend_h]})
   colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
   drawn = 0
   for i, (workdir, label) in enumerate(zip(workdirs, labels)):
@@ -72,7 +75,8 @@ def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> L
     ax.set_ylabel("main-task success")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-  axes[0].legend(fontsize=7, loc="upper left")
+  legend_ax.axis("off")
+  legend_ax.legend(*axes[0].get_legend_handles_labels(), fontsize=7, loc="center", frameon=False)
   if title:
     axes[0].set_title(title, fontsize=9)
   return save_figure(fig, out, dpi=120)
