@@ -176,8 +176,8 @@ run_stage() {
         grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/${w}_eval.log" | tail -30
       done ;;
     study)
-      # $STUDY_FLAGS: more train_agent flags for every run (e.g.
-      # "--override=updates_per_iteration=32", the setting lift from state learned with).
+      # $STUDY_FLAGS: more train_agent flags for every run (e.g. "--eval_every_chunks=6"; since
+      # session 11 train_agent's default is the 32 updates per iteration lift learned with).
       # A slice of the paper's studies ($STUDY, e.g. scheduling:lift or inputs:lift:small) with
       # $STUDY_SEEDS seeds, $STUDY_PARALLEL runs at once, each $STUDY_STEPS env steps or
       # $STUDY_RUN_S seconds (an unfinished run resumes in a later call on the same machine;

@@ -59,7 +59,10 @@ class Config:
   # Acting / training loop.
   num_envs: int = 256
   unroll_length: int = 16  # env steps per env per iteration.
-  updates_per_iteration: int = 8
+  # Learner updates per iteration (num_envs x unroll_length env steps): 32 is what every lift run
+  # that learned used (H100 / H200, sessions 2-11, BUILD_NOTES.md): 32 x 512 sequences x 8 steps
+  # = 32 sampled transitions per env step at 256 envs. Nothing has been measured to learn at 8.
+  updates_per_iteration: int = 32
   iterations_per_chunk: int = 20  # iterations per jitted call (the host checkpoints in between).
 
   # Scheduler: 'uniform' (SAC-U), 'sacq' or 'sacq_improved'.
