@@ -22,6 +22,8 @@ REPRESENTATIONS = ("monet", "transporter", "beta_vae_entangled", "colour_segment
 # variant"), the disentangled ones one full model whose dims are sub-selected.
 TRAINED = ("monet", "transporter", "beta_vae_entangled")
 PER_SIZE_MODEL = ("beta_vae_entangled", "random_projection")
+SIZE_DIMS = {"small": 2, "medium": 16, "full": 0}  # train_agent --representation_size
+TASKS = ("lift", "stack", "push")
 
 
 def is_trained(name: str) -> bool:
@@ -38,8 +40,6 @@ def is_per_size_model(name: str) -> bool:
     return name in PER_SIZE_MODEL
   from repmatters import representations  # pylint: disable=g-import-not-at-top
   return not representations.selects_dims(name)
-SIZE_DIMS = {"small": 2, "medium": 16, "full": 0}  # train_agent --representation_size
-TASKS = ("lift", "stack", "push")
 
 
 @dataclasses.dataclass(frozen=True)

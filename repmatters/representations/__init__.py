@@ -38,7 +38,8 @@ DISENTANGLED = ("beta_vae_disentangled", "monet", "transporter", "colour_segment
 
 
 def canonical_name(name: str) -> str:
-  key = ALIASES.get(registry.normalise(name), registry.normalise(name))
+  key = registry.normalise(name)
+  key = ALIASES.get(key, key)
   if key in NAMES or registry.lookup(key) is not None:
     return key
   raise ValueError(
