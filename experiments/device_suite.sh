@@ -269,7 +269,9 @@ run_stage() {
            w=${c%/checkpoints}; last=$(ls "$c" | grep -E "^[0-9]+$" | sort -n | tail -1)
            [ -n "$last" ] && echo "$c/$last" >> /tmp/ckpt.list && ls "$w"/*.json >> /tmp/ckpt.list 2>/dev/null
          done
-         [ -s /tmp/ckpt.list ] && tar czf - -T /tmp/ckpt.list | split -b 15000000 - "$OUT/ckpts.tar.gz.part"
+         # (an earlier pack's parts go first: a smaller tarball would leave a stale last part)
+         [ -s /tmp/ckpt.list ] && rm -f "$OUT"/ckpts.tar.gz.part* \
+           && tar czf - -T /tmp/ckpt.list | split -b 15000000 - "$OUT/ckpts.tar.gz.part"
        fi
        # Compile caches (Warp's generated sources stay behind: its binaries and metadata suffice).
        if [ "${PACK_CACHE:-1}" = 1 ] && [ -d cache ]; then
@@ -281,13 +283,30 @@ run_stage() {
     *) echo "unknown stage $stage" >&2; return 2 ;;
   esac
 }
-# PACK_AT=S: if the stages are still running S seconds after the start, pack what is there
-# then (a call that outruns its limit still returns $OUT; the final pack replaces it).
+# PACK_AT="S1 S2 ...": at each of these seconds after the start, if the stages are still
+# running, pack what is there (a call that outruns its limit still returns $OUT; each pack, and
+# the final one, replaces the last). A single S above 320 also packs at S-160 (PACK_EARLY=0: only
+# at S): a call's limit is below its timeout when the session's device time runs short.
 if [ -n "${PACK_AT:-}" ]; then
-  rm -f /tmp/pack_at.started
-  ( sleep "$PACK_AT" && touch /tmp/pack_at.started && run_stage pack > "$RUNS/pack_at.log" 2>&1 ) &
+  pack_times=$PACK_AT
+  if [ "$(echo $PACK_AT | wc -w)" = 1 ] && [ "$PACK_AT" -gt 320 ] && [ "${PACK_EARLY:-1}" = 1 ]; then
+    pack_times="$(( PACK_AT - 160 )) $PACK_AT"
+  fi
+  rm -f /tmp/pack_at.busy
+  ( t0=$(date +%s)
+    for t in $pack_times; do
+      sleep $(( t0 + t - $(date +%s) > 0 ? t0 + t - $(date +%s) : 0 ))
+      touch /tmp/pack_at.busy
+      echo "== pack at ${t} s" >> "$RUNS/pack_at.log"; run_stage pack >> "$RUNS/pack_at.log" 2>&1
+      rm -f /tmp/pack_at.busy
+    done ) &
   PACK_AT_PID=$!
 fi
+stop_pack_timer() {   # let a timed pack under way finish; cancel the later ones
+  [ -n "${PACK_AT_PID:-}" ] || return 0
+  while [ -f /tmp/pack_at.busy ]; do sleep 1; done
+  pkill -P "$PACK_AT_PID" 2>/dev/null; kill "$PACK_AT_PID" 2>/dev/null; PACK_AT_PID=
+}
 # A stage list item "a+b" runs stages a and b at once (their output goes to $RUNS/stage_<x>.log,
 # printed when both are done); items run one after another.
 for item in $STAGES; do
@@ -300,10 +319,9 @@ for item in $STAGES; do
     wait_all "${spids[@]}"
     for stage in ${item//+/ }; do echo "=== stage $stage"; cat "$RUNS/stage_$stage.log"; done
   else
+    [ "$item" = pack ] && stop_pack_timer   # (two packs at once would write $OUT together)
     run_stage "$item"
   fi
 done
-if [ -n "${PACK_AT_PID:-}" ]; then   # let a pack under way finish; else cancel it
-  if [ -f /tmp/pack_at.started ]; then wait "$PACK_AT_PID"; else kill "$PACK_AT_PID" 2>/dev/null; fi
-fi
+stop_pack_timer
 exit 0

@@ -163,3 +163,27 @@ def test_learnerbench_stage_writes_a_row_per_head_count(tmp_path):
   with open(tmp_path / "out" / "bench_learner.jsonl") as f:
     rows = [json.loads(line) for line in f]
   assert [r["num_tasks"] for r in rows] == [3, 4] and "ms/update" in proc.stdout
+
+
+def test_timed_packs_return_the_run_while_it_is_still_going(tmp_path):
+  # A stand-in python3 that "trains" for 4 s: the packs at 1 s and 2 s happen during it.
+  bin_dir = tmp_path / "bin"
+  bin_dir.mkdir()
+  (bin_dir / "python3").write_text("#!/bin/sh\nsleep 4\n")
+  (bin_dir / "python3").chmod(0o755)
+  runs = tmp_path / "visit"
+  (runs / "agent_lift/checkpoints/4096").mkdir(parents=True)
+  (runs / "agent_lift/checkpoints/4096/state").write_text("weights")
+  (runs / "agent_lift/chunks.csv").write_text("env_steps\n4096\n")
+  out = tmp_path / "out"
+  out.mkdir()
+  (out / "ckpts.tar.gz.partzz").write_text("an earlier pack's last part")
+  proc = _suite(tmp_path, runs, out, "agents", PACK_AT="1 2", AGENT_EVALS="", TASKS="lift",
+                PATH="%s:%s" % (bin_dir, os.environ["PATH"]))
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  log = (runs / "pack_at.log").read_text()
+  assert "== pack at 1 s" in log and "== pack at 2 s" in log, log
+  parts = sorted(p.name for p in out.iterdir() if p.name.startswith("ckpts.tar.gz.part"))
+  assert parts == ["ckpts.tar.gz.partaa"]  # the stale part went
+  with tarfile.open(out / "runs.tar.gz") as tar:
+    assert "./agent_lift/chunks.csv" in tar.getnames()
