@@ -293,9 +293,10 @@ if [ -n "${PACK_AT:-}" ]; then
     pack_times="$(( PACK_AT - 160 )) $PACK_AT"
   fi
   rm -f /tmp/pack_at.busy
+  : > "$RUNS/pack_at.log"   # this call's packs only (RUNS stays on a warm machine)
   ( t0=$(date +%s)
     for t in $pack_times; do
-      sleep $(( t0 + t - $(date +%s) > 0 ? t0 + t - $(date +%s) : 0 ))
+      wait_s=$(( t0 + t - $(date +%s) )); [ "$wait_s" -gt 0 ] && sleep "$wait_s"
       touch /tmp/pack_at.busy
       echo "== pack at ${t} s" >> "$RUNS/pack_at.log"; run_stage pack >> "$RUNS/pack_at.log" 2>&1
       rm -f /tmp/pack_at.busy
