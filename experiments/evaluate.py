@@ -35,6 +35,9 @@ flags.DEFINE_integer("trace_envs", 0, "trace the first N main-task envs step by 
                      "cube height, grasp, fingers, actions) into <output>_trace.csv")
 flags.DEFINE_multi_string("env_override", None, "evaluate under these sim settings (name=value, "
                           "e.g. impratio=10) instead of the ones the run trained with")
+flags.DEFINE_integer("max_envs_per_call", 0, "envs per jitted evaluation call (0: 16 on the "
+                     "CPU, where larger batches can deadlock in jaxlib's LAPACK, all at once on "
+                     "the GPU; < 0: all at once)")
 flags.DEFINE_string("plot", "", "write a PNG of the main-task success at every step here")
 flags.mark_flag_as_required("workdir")
 
@@ -69,7 +72,8 @@ def main(argv):
                               output=FLAGS.output or None,
                               sample_actions=FLAGS.sample_actions,
                               scheduled=FLAGS.scheduled, trace_envs=FLAGS.trace_envs,
-                              env_overrides=FLAGS.env_override)
+                              env_overrides=FLAGS.env_override,
+                              max_envs_per_call=FLAGS.max_envs_per_call)
   if FLAGS.plot:
     plot_success_by_step(out, FLAGS.plot)
     out["plot"] = FLAGS.plot

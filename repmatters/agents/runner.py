@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from repmatters.agents import checkpoint as checkpoint_lib
+from repmatters.agents import chunked_eval
 from repmatters.agents import experiment
 from repmatters.agents import population
 from repmatters.agents import sharding
@@ -205,13 +206,15 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
         eval_keys = batch_keys([jax.random.fold_in(key, chunks) for key in keys])
         main = (trainer.inputs.main_task,)
         if trainer.config.scheduler == "uniform":
-          results = jax.device_get(trainer.evaluate(
-              state.learner.policy_params, state.learner.normalizer, eval_keys, tasks=main))
+          results = chunked_eval.evaluate_in_chunks(
+              trainer.evaluate, state.learner.policy_params, state.learner.normalizer,
+              eval_keys, trainer.config.eval_envs, tasks=main)
           rows = [("eval/", 0)]
         else:  # also the agent as SAC-Q runs it (evaluate.py --scheduled), in the same batch
-          results = jax.device_get(trainer.evaluate(
-              state.learner.policy_params, state.learner.normalizer, eval_keys, tasks=main,
-              q_table=state.scheduler.q_table, unscheduled_too=True))
+          results = chunked_eval.evaluate_in_chunks(
+              trainer.evaluate, state.learner.policy_params, state.learner.normalizer,
+              eval_keys, trainer.config.eval_envs, tasks=main,
+              q_table=state.scheduler.q_table, unscheduled_too=True)
           rows = [("eval/scheduled_", 0), ("eval/", 1)]
         for k in range(size):
           member = view(results, k)
@@ -274,11 +277,14 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
                    gif_path: Optional[str] = None, output: Optional[str] = None,
                    sample_actions: bool = False, scheduled: bool = False,
                    trace_envs: int = 0,
-                   env_overrides: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+                   env_overrides: Optional[Sequence[str]] = None,
+                   max_envs_per_call: int = 0) -> Dict[str, Any]:
   """Greedy (or, with sample_actions, stochastic) evaluation of the newest checkpoint of a
   workdir; writes JSON (and a GIF). With `scheduled`, the main task's episodes run the
   intentions the checkpoint's SAC-Q table rates best, segment by segment (train.make_train's
-  evaluate), and the JSON counts the intention sequences run."""
+  evaluate), and the JSON counts the intention sequences run. max_envs_per_call: envs per
+  jitted call (0: 16 on the CPU, where larger batches deadlock, chunked_eval.py; all at once
+  elsewhere; < 0: all at once everywhere)."""
   if not 0 <= trace_envs <= num_envs:
     raise ValueError("trace_envs=%d must lie in [0, num_envs=%d]" % (trace_envs, num_envs))
   spec = experiment.read_spec(workdir)
@@ -307,14 +313,15 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   others = tuple(t for t in range(len(trainer.task_names)) if t != main)
   tasks = (main,) + (others if all_tasks and not scheduled else ())
   start = time.time()
-  results = trainer.evaluate(policy["policy_params"], policy["normalizer"], key,
-                             num_envs_per_task=num_envs, tasks=tasks, record_frames=want_frames,
-                             sample_actions=sample_actions, q_table=q_table,
-                             trace_envs=trace_envs)
-  results = jax.device_get(results)
+  results = chunked_eval.evaluate_in_chunks(
+      trainer.evaluate, policy["policy_params"], policy["normalizer"], key, num_envs,
+      tasks=tasks, max_envs=max_envs_per_call, record_frames=want_frames,
+      sample_actions=sample_actions, q_table=q_table, trace_envs=trace_envs)
   out = evaluation_summary(results, trainer.task_names, main)
   out["env_steps"] = meta.get("env_steps")
   out["num_envs_per_task"] = num_envs
+  out["envs_per_call"] = chunked_eval.chunk_sizes(
+      num_envs, len(tasks), chunked_eval.resolve_max_envs(max_envs_per_call))[0] * len(tasks)
   out["actions"] = "sampled" if sample_actions else "greedy"
   out["intentions"] = "scheduled" if scheduled else "one task per episode"
   out["env_overrides"] = list(spec.env_overrides)
