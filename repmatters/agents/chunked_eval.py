@@ -53,6 +53,13 @@ def chunk_sizes(num_envs_per_task: int, rows: int, max_envs: int) -> List[int]:
   return [per_call] * full + ([rest] if rest else [])
 
 
+def call_sizes(num_envs_per_task: int, tasks: Sequence[int], max_envs: int = 0,
+               unscheduled_too: bool = False) -> List[int]:
+  """Envs per task of each call of `evaluate_in_chunks` with these arguments."""
+  rows = len(tasks) * (2 if unscheduled_too else 1)
+  return chunk_sizes(num_envs_per_task, rows, resolve_max_envs(max_envs))
+
+
 def pool(parts: Sequence[Dict[str, Any]], sizes: Sequence[int]) -> Dict[str, Any]:
   """Results of several calls (numpy leaves) -> the results of one call over all their envs:
   per-task means weighted by each call's envs, the per-env 'intentions' [.., E, H] and the
@@ -83,8 +90,7 @@ def evaluate_in_chunks(evaluate: Callable[..., Dict[str, Any]], policy_params: A
   one call over `num_envs_per_task` envs per task would give. The first call keeps `key`, so a
   batch that fits one call gives exactly what `evaluate` gives."""
   rows = len(tasks) * (2 if unscheduled_too else 1)
-  limit = resolve_max_envs(max_envs)
-  sizes = chunk_sizes(num_envs_per_task, rows, limit)
+  sizes = call_sizes(num_envs_per_task, tasks, max_envs, unscheduled_too)
   if len(sizes) > 1:
     logging.info("evaluating %d envs per task in %d calls of at most %d envs (%s backend: see "
                  "repmatters/agents/chunked_eval.py)", num_envs_per_task, len(sizes),

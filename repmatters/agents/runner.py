@@ -320,8 +320,7 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   out = evaluation_summary(results, trainer.task_names, main)
   out["env_steps"] = meta.get("env_steps")
   out["num_envs_per_task"] = num_envs
-  out["envs_per_call"] = chunked_eval.chunk_sizes(
-      num_envs, len(tasks), chunked_eval.resolve_max_envs(max_envs_per_call))[0] * len(tasks)
+  out["envs_per_call"] = chunked_eval.call_sizes(num_envs, tasks, max_envs_per_call)[0] * len(tasks)
   out["actions"] = "sampled" if sample_actions else "greedy"
   out["intentions"] = "scheduled" if scheduled else "one task per episode"
   out["env_overrides"] = list(spec.env_overrides)

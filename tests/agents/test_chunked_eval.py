@@ -40,6 +40,8 @@ def test_chunk_sizes():
   assert chunked_eval.chunk_sizes(3, 40, 16) == [1, 1, 1]   # at least one env per call
   with pytest.raises(ValueError, match="num_envs_per_task"):
     chunked_eval.chunk_sizes(0, 1, 16)
+  assert chunked_eval.call_sizes(64, (2,), 16, unscheduled_too=True) == [8] * 8
+  assert chunked_eval.call_sizes(20, (0, 1, 2), 16) == [5, 5, 5, 5]
 
 
 def test_resolve_max_envs_on_cpu():
