@@ -13,8 +13,9 @@ mujoco=${DEVICE_MUJOCO:-4.0.1}
 mjx=${DEVICE_MJX:-3.17.0}
 export WARP_VERSION=${WARP_VERSION:-1.18.0}
 rm -rf .device/whl
-bash ../shared/device/stage.sh --warp   # (its SKIP would skip pinned extras of the same names)
-rm -f .device/whl/mujoco-*.whl .device/whl/mujoco_core-*.whl .device/whl/mujoco_mjx-*.whl
+# packages.txt's unpinned mujoco entries left out (SKIP matches pinned extras of those names
+# too, so the pinned set is fetched here, not passed to stage.sh)
+SKIP="mujoco mujoco-core mujoco-mjx" bash ../shared/device/stage.sh --warp
 python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
   --platform manylinux_2_28_x86_64 --platform any -d .device/whl \
   "mujoco==$mujoco" "mujoco-core==$mujoco" "mujoco-mjx==$mjx"
