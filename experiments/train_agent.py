@@ -57,6 +57,9 @@ flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
 flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
                   "MJX backend: auto is MuJoCo Warp on a GPU where warp-lang imports, else JAX")
+flags.DEFINE_string("warm_start", "", "start a new workdir from this warm start (.npz of "
+                    "experiments/export_warm_start.py: params, duals, normaliser, scheduler "
+                    "tables, counters); ignored when the workdir has a checkpoint")
 flags.DEFINE_integer("num_seeds", 1, "train seeds --seed .. --seed+N-1 together as one "
                      "program on one device, their envs stepped as one batch (--workdir must "
                      "contain {seed}: one workdir per seed)")
@@ -101,7 +104,8 @@ def main(argv):
       spec_from_flags(), workdirs_from_flags(), FLAGS.total_env_steps,
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
-      save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices)
+      save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices,
+      warm_start=FLAGS.warm_start)
   print(json.dumps(summary, indent=1, sort_keys=True))
 
 

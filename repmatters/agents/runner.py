@@ -25,6 +25,7 @@ from repmatters.agents import experiment
 from repmatters.agents import population
 from repmatters.agents import sharding
 from repmatters.agents import train as train_lib
+from repmatters.agents import warm_start as warm_start_lib
 from repmatters.agents.checkpoint import Checkpointer
 from repmatters.agents.logger import TrainLogger
 
@@ -100,8 +101,12 @@ def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, A
 def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                  total_env_steps: int, checkpoint_every_s: float = 300.0,
                  stop_after_s: float = 0.0, eval_every_chunks: int = 0, progress: bool = True,
-                 save_replay: bool = True, num_devices: Optional[int] = 1) -> Dict[str, Any]:
+                 save_replay: bool = True, num_devices: Optional[int] = 1,
+                 warm_start: str = "") -> Dict[str, Any]:
   """Trains (resuming if the workdir has a checkpoint); returns the last chunk summary.
+
+  warm_start: a warm_start.py file (.npz) to start from when the workdir has no checkpoint
+  yet (a workdir that has one resumes from it and ignores this); one workdir only.
 
   num_devices: devices to shard over (None or 0: all); 1 is the plain single-device program.
   With a list of P > 1 workdirs, seeds spec.seed .. spec.seed + P - 1 train as one population
@@ -113,6 +118,10 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   size = len(workdirs)
   if size == 0:
     raise ValueError("run_training needs a workdir")
+  if warm_start and size > 1:
+    raise ValueError("a warm start starts one run, got %d workdirs" % size)
+  if warm_start and not os.path.isfile(warm_start):
+    raise FileNotFoundError("no warm start file %s" % warm_start)
   if len(set(workdirs)) != size:
     raise ValueError("a population's workdirs must differ, got %s" % workdirs)
   experiment.physics_impl(spec)  # a bad backend fails before anything is written
@@ -168,6 +177,16 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
       state = sharding.shard_state(state, sharding.make_mesh(num_devices))
     wall_offset = float(restored[0][1].get("wall_clock_s", 0.0))
     logging.info("resumed from %s at %d env steps", ", ".join(workdirs), steps[0])
+  elif warm_start:
+    state, started = warm_start_lib.apply(single.init(keys[0]), warm_start)
+    if started.get("task_names") and list(started["task_names"]) != list(trainer.task_names):
+      raise ValueError("warm start %s has tasks %s, this run %s" % (
+          warm_start, started["task_names"], list(trainer.task_names)))
+    if num_devices > 1:
+      state = sharding.shard_state(state, sharding.make_mesh(num_devices))
+    wall_offset = float(started.get("wall_clock_s", 0.0))
+    logging.info("warm start from %s (%s) at %d env steps", warm_start,
+                 started.get("source"), int(state.env_steps))
   else:
     state = trainer.init(batch_keys(keys))
   start_time = time.time()

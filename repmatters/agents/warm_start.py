@@ -1,0 +1,136 @@
+"""Warm starts: what a run learned, in a few MB, to start a later run from.
+
+A checkpoint with its env state and optimiser moments is about 15 MB per task, too big to keep
+in git and to carry through the device tool's 64 MiB limit beside MuJoCo Warp. A warm start keeps
+only what the run learned:
+- the policy and critic params (float16 where every value fits it, else float32),
+- the MPO duals, the observation normaliser and the update count,
+- the scheduler's tables and statistics (not its per-env episode state),
+- the env-step and iteration counters (so that curves continue where the run stopped).
+A run started from it takes those, sets its target networks to the params, and keeps its own
+fresh optimiser moments, empty replay and new episodes.
+
+  export(workdir, path)              latest checkpoint of a workdir -> .npz
+  apply(state, path) -> state, meta  a fresh TrainState with the warm start's values
+"""
+
+import json
+import os
+from typing import Any, Dict, Sequence, Tuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from repmatters.agents import checkpoint as checkpoint_lib
+
+FORMAT = 1
+# Name-tuple prefixes of the TrainState leaves a warm start keeps.
+KEPT = (
+    ("learner", "policy_params"), ("learner", "critic_params"), ("learner", "duals"),
+    ("learner", "normalizer"), ("learner", "num_updates"),
+    ("scheduler", "q_table"), ("scheduler", "main_reward_seen"), ("scheduler", "reward_seen"),
+    ("scheduler", "executed_reward"), ("scheduler", "executed_known"),
+    ("scheduler", "reward_fast"), ("scheduler", "reward_slow"), ("scheduler", "episodes"),
+    ("env_steps",), ("iterations",),
+)
+# Leaves stored in float16 when every value fits it (the network weights).
+HALF = (("learner", "policy_params"), ("learner", "critic_params"))
+# Target params <- the params they track.
+TARGETS = {("learner", "target_policy_params"): ("learner", "policy_params"),
+           ("learner", "target_critic_params"): ("learner", "critic_params")}
+_META = "__meta__"
+
+
+def _under(names: Tuple[str, ...], prefixes: Sequence[Tuple[str, ...]]) -> bool:
+  return any(names[:len(p)] == p for p in prefixes)
+
+
+def _flat(tree: Any) -> Dict[Tuple[str, ...], Any]:
+  leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+  return {checkpoint_lib._path_names(p): x for p, x in leaves}  # pylint: disable=protected-access
+
+
+def _half_if_exact_enough(x: np.ndarray) -> np.ndarray:
+  """float16 when x is float32 and finite within float16's range, else x."""
+  if x.dtype != np.float32 or x.size == 0:
+    return x
+  if not np.all(np.isfinite(x)) or np.max(np.abs(x)) >= np.finfo(np.float16).max:
+    return x
+  return x.astype(np.float16)
+
+
+def export(workdir: str, path: str) -> Dict[str, Any]:
+  """Writes the warm start of `workdir`'s newest checkpoint to `path` (.npz); returns its meta."""
+  ckpt = checkpoint_lib.Checkpointer(os.path.join(workdir, "checkpoints"), save_replay=False)
+  try:
+    step = ckpt.latest_step()
+    if step is None:
+      raise FileNotFoundError("no checkpoint under %s/checkpoints" % workdir)
+    raw = ckpt.restore_raw("state", step)
+    meta = ckpt.read_meta(step)
+  finally:
+    ckpt.close()
+  arrays = {}
+  for names, x in _flat(raw).items():
+    if not _under(names, KEPT):
+      continue
+    x = np.asarray(x)
+    arrays["/".join(names)] = _half_if_exact_enough(x) if _under(names, HALF) else x
+  missing = [p for p in KEPT if not any(k.split("/")[:len(p)] == list(p) for k in arrays)]
+  if missing:
+    raise ValueError("checkpoint of %s lacks %s" % (workdir, ["/".join(p) for p in missing]))
+  info = {"format": FORMAT, "source": os.path.abspath(workdir), "checkpoint_step": int(step),
+          "env_steps": int(np.asarray(raw["env_steps"])),
+          "wall_clock_s": float(meta.get("wall_clock_s", 0.0)),
+          "task_names": list(meta.get("task_names", [])), "spec": meta.get("spec", {})}
+  os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+  tmp = path + ".tmp.npz"
+  np.savez_compressed(tmp, **arrays, **{_META: np.array(json.dumps(info, sort_keys=True))})
+  os.replace(tmp, path)
+  return info
+
+
+def read(path: str) -> Tuple[Dict[str, np.ndarray], Dict[str, Any]]:
+  """The arrays (by '/'-joined leaf path) and the meta of a warm start."""
+  with np.load(path, allow_pickle=False) as f:
+    arrays = {k: f[k] for k in f.files if k != _META}
+    if _META not in f.files:
+      raise ValueError("%s is not a warm start (no %s)" % (path, _META))
+    meta = json.loads(str(f[_META]))
+  if meta.get("format") != FORMAT:
+    raise ValueError("%s: warm start format %r, this code reads %d"
+                     % (path, meta.get("format"), FORMAT))
+  return arrays, meta
+
+
+def apply(state: Any, path: str) -> Tuple[Any, Dict[str, Any]]:
+  """`state` (a fresh TrainState) with the kept leaves and the targets taken from the warm
+  start at `path`. Raises ValueError where a leaf is missing or has another shape (another
+  task's head count, other inputs) and where the warm start holds leaves the program lacks."""
+  arrays, meta = read(path)
+  used = set()
+
+  def take(path_, ref):
+    names = checkpoint_lib._path_names(path_)  # pylint: disable=protected-access
+    source = names
+    for target, tracked in TARGETS.items():
+      if names[:len(target)] == target:
+        source = tracked + names[len(target):]
+    if not _under(source, KEPT):
+      return ref
+    key = "/".join(source)
+    if key not in arrays:
+      raise ValueError("warm start %s has no %s" % (path, key))
+    x = arrays[key]
+    if x.shape != ref.shape:
+      raise ValueError("warm start %s: %s has shape %s, this program's %s (another task or "
+                       "inputs?)" % (path, key, x.shape, ref.shape))
+    used.add(key)
+    return jnp.asarray(x, ref.dtype)
+
+  out = jax.tree_util.tree_map_with_path(take, state)
+  extra = sorted(set(arrays) - used)
+  if extra:
+    raise ValueError("warm start %s holds leaves this program lacks: %s" % (path, extra[:5]))
+  return out, meta
