@@ -138,7 +138,9 @@ def batch_data(mj_model: mujoco.MjModel, datas: Sequence[mujoco.MjData], impl: s
 
   impl="warp": a Warp Data from vmap(make_data) with the states' qpos and the pose
   fields a renderer reads (geoms, cameras, bodies, lights) copied from MjData, so no
-  MJX-Warp physics kernel has to be compiled.
+  MJX-Warp physics kernel has to be compiled. From mujoco-mjx 4.1 on that includes
+  `_impl.geom_xquat`, the orientations MuJoCo Warp's BVH and renderer read (make_data
+  leaves them at qpos0).
   """
   import jax  # pylint: disable=g-import-not-at-top
   import jax.numpy as jnp  # pylint: disable=g-import-not-at-top
@@ -157,5 +159,8 @@ def batch_data(mj_model: mujoco.MjModel, datas: Sequence[mujoco.MjData], impl: s
       xquat=get("xquat"), subtree_com=get("subtree_com"), geom_xpos=get("geom_xpos"),
       geom_xmat=get("geom_xmat", (-1, 3, 3)), cam_xpos=get("cam_xpos"),
       cam_xmat=get("cam_xmat", (-1, 3, 3)))
-  return batch.tree_replace({"_impl.light_xpos": get("light_xpos"),
-                             "_impl.light_xdir": get("light_xdir")})
+  impl = {"_impl.light_xpos": get("light_xpos"), "_impl.light_xdir": get("light_xdir")}
+  if hasattr(batch._impl, "geom_xquat"):  # pylint: disable=protected-access
+    # mujoco-mjx >= 4.1: Warp's BVH and renderer read geom_xquat, not geom_xmat
+    impl["_impl.geom_xquat"] = get("geom_xquat")
+  return batch.tree_replace(impl)

@@ -8,6 +8,9 @@ token that orders refit -> render; a stale token gives stale frames).
 
 Data of MJX's JAX implementation, or a `Poses`, is accepted too: its geom, camera and
 light poses are copied into a small MJX-Warp Data per call (and returned as given).
+From mujoco-mjx 4.1 on, MuJoCo Warp keeps geom orientations as quaternions
+(`_impl.geom_xquat`, public `geom_xmat` derived from them) and its BVH and renderer read
+only those, so the quaternions are made from `geom_xmat` here too.
 Warp's depth is planar (along the optical axis); it is converted to distance along
 the pixel ray to match the JAX renderer. Specular highlights are off and occluded
 lights contribute nothing, as in the JAX renderer.
@@ -28,6 +31,33 @@ from repmatters.render.frame import Frame
 
 def _is_warp(x) -> bool:
   return getattr(x, "impl", None) == mjx.Impl.WARP
+
+
+def mat_to_quat(mat: jax.Array) -> jax.Array:
+  """Unit quaternions (w, x, y, z, MuJoCo's order) of rotation matrices f[..., 3, 3].
+
+  Shepperd's method: of the four ways to recover the quaternion, each matrix uses the
+  one whose divisor is largest, so it stays accurate for any rotation.
+  """
+  m = jnp.asarray(mat)
+  m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
+  m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
+  m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+  diag = jnp.stack([m00 + m11 + m22, m00 - m11 - m22, m11 - m00 - m22, m22 - m00 - m11], -1)
+  s = 2.0 * jnp.sqrt(jnp.maximum(1.0 + diag, 1e-12))  # 4 * the largest component
+  cands = jnp.stack([
+      jnp.stack([s[..., 0] / 4, (m21 - m12) / s[..., 0], (m02 - m20) / s[..., 0],
+                 (m10 - m01) / s[..., 0]], -1),
+      jnp.stack([(m21 - m12) / s[..., 1], s[..., 1] / 4, (m01 + m10) / s[..., 1],
+                 (m02 + m20) / s[..., 1]], -1),
+      jnp.stack([(m02 - m20) / s[..., 2], (m01 + m10) / s[..., 2], s[..., 2] / 4,
+                 (m12 + m21) / s[..., 2]], -1),
+      jnp.stack([(m10 - m01) / s[..., 3], (m02 + m20) / s[..., 3], (m12 + m21) / s[..., 3],
+                 s[..., 3] / 4], -1),
+  ], -2)  # [..., 4 ways, 4]
+  q = jnp.take_along_axis(cands, jnp.argmax(diag, -1)[..., None, None], axis=-2)[..., 0, :]
+  q = q * jnp.where(q[..., :1] < 0, -1.0, 1.0)  # w >= 0
+  return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
 
 
 class WarpRenderer:
@@ -73,7 +103,11 @@ class WarpRenderer:
     lpos, ldir = camera.light_poses(self.mj_model, mjx_model, data)
     d = self._template.replace(geom_xpos=data.geom_xpos, geom_xmat=data.geom_xmat,
                                cam_xpos=data.cam_xpos, cam_xmat=data.cam_xmat)
-    return d.tree_replace({"_impl.light_xpos": lpos, "_impl.light_xdir": ldir})
+    impl = {"_impl.light_xpos": lpos, "_impl.light_xdir": ldir}
+    if hasattr(d._impl, "geom_xquat"):  # pylint: disable=protected-access
+      # mujoco-mjx >= 4.1: the BVH and renderer read these, not geom_xmat
+      impl["_impl.geom_xquat"] = mat_to_quat(data.geom_xmat).astype(jnp.float32)
+    return d.tree_replace(impl)
 
   def render(self, mjx_model, data):
     """Renders; returns (Frame, data), data carrying mjx.render's token (warp Data)."""

@@ -51,3 +51,22 @@ def test_warp_matches_jax_on_the_basket_scene():
     diff = np.abs(np.asarray(frame.rgb, int) - np.asarray(ref.rgb, int))[both]
     assert diff.mean() <= 2.0
   assert len(np.unique(np.asarray(ref.segmentation))) >= 8
+
+
+def test_mat_to_quat_matches_mujoco():
+  """warp_backend.mat_to_quat (geom_xmat -> the geom_xquat MuJoCo Warp >= 4.1 reads)."""
+  from repmatters.render import warp_backend  # pylint: disable=g-import-not-at-top
+  rng = np.random.default_rng(0)
+  quats = rng.normal(size=(64, 4))
+  # half-turns (trace -1, w = 0) and near them, where the naive formula breaks down
+  quats[:6] = [[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 1, 1, 0], [1e-4, 0, 1, 1],
+               [1, 0, 0, 0]]
+  quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
+  mats = np.zeros((len(quats), 9))
+  for q, m in zip(quats, mats):
+    mujoco.mju_quat2Mat(m, q)
+  got = np.asarray(warp_backend.mat_to_quat(mats.reshape(-1, 3, 3).astype(np.float32)))
+  want = quats * np.where(quats[:, :1] < 0, -1.0, 1.0)
+  # q and -q are the same rotation (w = 0 leaves the sign free)
+  err = np.minimum(np.abs(got - want).max(-1), np.abs(got + want).max(-1))
+  assert err.max() < 1e-5
