@@ -2,7 +2,8 @@
 # One device visit: versions, then the stages named in $STAGES (default "env experts render"):
 #   env, experts, render  benchmarks (jax + warp), expert success rates, render benchmarks;
 #   agents                train_agent.py for each task in $TASKS at once (state inputs,
-#                         $AGENT_S seconds each, resumable workdirs under $RUNS), then evaluate.py;
+#                         $AGENT_S seconds each, resumable workdirs under $RUNS; a new one starts
+#                         from $WARM_START_DIR/agent_<task>.npz if there), then evaluate.py;
 #   dataset               a $DS_EPISODES-episode dataset under $RUNS/dataset (resumed if there);
 #   reps                  train_representation.py for each model in $REP_MODELS at once for
 #                         $REP_S seconds (held-out bar metrics every $REP_EVAL_EVERY_S s into
@@ -14,7 +15,8 @@
 #   learnerbench          benchmark_learner.py: the learner update alone ($LB_TASKS heads)
 #   unpack                restores checkpoints (and compile caches) of an earlier visit's pack
 #                         (carried as runs/carry/)
-#   pack                  $RUNS' CSVs, JSONs, logs and newest figures into $OUT/runs.tar.gz,
+#   pack                  $RUNS' CSVs, JSONs, logs, newest figures and the agent workdirs' warm
+#                         starts ($RUNS/warm_starts/agent_<task>.npz, for WARM_START_DIR) into $OUT/runs.tar.gz,
 #                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts;
 #                         8 files return), and the compile caches into $OUT/cache.tar.gz (if < 15 MB).
 # Compiled programs persist in $RUNS/cache: JAX's compilation cache (programs that took over
@@ -75,6 +77,11 @@ run_stage() {
     agents)
       pids=()
       for task in ${TASKS:-lift}; do
+        # A new workdir starts from $WARM_START_DIR/agent_<task>.npz where that exists (the
+        # warm start an earlier visit's pack exported; a workdir with a checkpoint resumes).
+        local warm=""
+        [ -n "${WARM_START_DIR:-}" ] && [ -f "$WARM_START_DIR/agent_$task.npz" ] \
+          && warm="--warm_start=$WARM_START_DIR/agent_$task.npz" && echo "agent_$task: $warm"
         # The margin over AGENT_S covers imports, MuJoCo Warp's kernel compile on a fresh machine
         # and the jit (a 150 s margin killed a 360 s run before its final save, H200, session 4).
         XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${AGENT_S:-300} + 300 )) \
@@ -82,7 +89,7 @@ run_stage() {
           --total_env_steps=1000000000 --workdir="$RUNS/agent_$task" --stop_after_s=${AGENT_S:-300} \
           --checkpoint_every_s=${AGENT_CKPT_S:-120} \
           --eval_every_chunks=${EVAL_EVERY:-5} --save_replay=false --progress=false \
-          --override=updates_per_iteration=${UPDATES:-32} ${AGENT_FLAGS:-} \
+          --override=updates_per_iteration=${UPDATES:-32} $warm ${AGENT_FLAGS:-} \
           > "$RUNS/agent_$task.log" 2>&1 &
         pids+=($!)
       done
@@ -250,8 +257,19 @@ run_stage() {
       done
       [ $found = 1 ] ;;
     pack)
+      # Warm starts (a few MB each, small enough for git) of every agent workdir's newest
+      # checkpoint, on the CPU so as not to take GPU memory from runs still going.
+      if [ "${PACK_WARM_STARTS:-1}" = 1 ] && [ -f experiments/export_warm_start.py ]; then
+        for c in "$RUNS"/agent_*/checkpoints; do
+          [ -d "$c" ] || continue
+          w=$(basename "$(dirname "$c")")
+          JAX_PLATFORMS=cpu timeout 120 python3 experiments/export_warm_start.py \
+            --workdir="$RUNS/$w" --out="$RUNS/warm_starts/$w.npz" 2>&1 | tail -1
+        done
+      fi
       (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
          -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
+       ls warm_starts/*.npz 2>/dev/null >> /tmp/pack.list
        for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
        ls suite_figures/*.png 2>/dev/null >> /tmp/pack.list
        # Logs over 4 MB (MuJoCo Warp repeats its solver-iteration warning) travel without it.

@@ -187,3 +187,23 @@ def test_timed_packs_return_the_run_while_it_is_still_going(tmp_path):
   assert parts == ["ckpts.tar.gz.partaa"]  # the stale part went
   with tarfile.open(out / "runs.tar.gz") as tar:
     assert "./agent_lift/chunks.csv" in tar.getnames()
+
+
+def test_agents_start_new_workdirs_from_warm_starts(tmp_path):
+  # A stand-in python3 that records its arguments: lift has a warm start, push has none.
+  bin_dir = tmp_path / "bin"
+  bin_dir.mkdir()
+  (bin_dir / "python3").write_text('#!/bin/sh\necho "$@" >> "%s"\n' % (tmp_path / "calls"))
+  (bin_dir / "python3").chmod(0o755)
+  warm = tmp_path / "warm"
+  warm.mkdir()
+  (warm / "agent_lift.npz").write_bytes(b"stand-in")
+  proc = _suite(tmp_path, tmp_path / "visit", tmp_path / "out", "agents", AGENT_EVALS="",
+                TASKS="lift push", WARM_START_DIR=str(warm),
+                PATH="%s:%s" % (bin_dir, os.environ["PATH"]))
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  calls = (tmp_path / "calls").read_text().splitlines()
+  lift = [c for c in calls if "--task=lift" in c]
+  push = [c for c in calls if "--task=push" in c]
+  assert len(lift) == 1 and "--warm_start=%s/agent_lift.npz" % warm in lift[0], calls
+  assert len(push) == 1 and "--warm_start" not in push[0], calls
