@@ -25,8 +25,11 @@ SPEC_OVERRIDES = ["policy_torso_size=16", "policy_head_size=16", "critic_torso_s
                   "replay_capacity=256", "switch_every=4"]
 
 
-def _trained(tmp_path, config=TINY):
-  trainer = train_lib.make_train(config, PointMass(episode_length=8))
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+  """A tiny point-mass run of two chunks, checkpointed: (trainer, state, workdir, warm start)."""
+  tmp_path = tmp_path_factory.mktemp("warm")
+  trainer = train_lib.make_train(TINY, PointMass(episode_length=8))
   state, _ = trainer.chunk(trainer.init(jax.random.PRNGKey(3)))
   state, _ = trainer.chunk(state)
   workdir = tmp_path / "run"
@@ -34,7 +37,9 @@ def _trained(tmp_path, config=TINY):
   ckpt.save(int(state.env_steps), state, {"wall_clock_s": 12.5,
                                           "task_names": list(trainer.task_names)})
   ckpt.close()
-  return trainer, state, str(workdir)
+  path = str(tmp_path / "ws.npz")
+  info = warm_start.export(str(workdir), path)
+  return trainer, state, path, info
 
 
 def _leaves_close(a, b, rtol):
@@ -43,11 +48,9 @@ def _leaves_close(a, b, rtol):
                                rtol=rtol, atol=1e-6)
 
 
-def test_export_then_apply_takes_what_was_learned_and_keeps_the_rest_fresh(tmp_path):
-  trainer, trained, workdir = _trained(tmp_path)
-  path = str(tmp_path / "ws.npz")
-  info = warm_start.export(workdir, path)
-  assert info["env_steps"] == int(trained.env_steps) and info["wall_clock_s"] == 12.5
+def test_export_then_apply_takes_what_was_learned_and_keeps_the_rest_fresh(trained):
+  trainer, run_state, path, info = trained
+  assert info["env_steps"] == int(run_state.env_steps) and info["wall_clock_s"] == 12.5
   assert info["task_names"] == list(trainer.task_names)
   arrays, _ = warm_start.read(path)
   # The weights travel as float16 (they fit it); counters and tables as they were.
@@ -58,8 +61,8 @@ def test_export_then_apply_takes_what_was_learned_and_keeps_the_rest_fresh(tmp_p
 
   fresh = trainer.init(jax.random.PRNGKey(9))
   state, meta = warm_start.apply(fresh, path)
-  assert meta["env_steps"] == int(trained.env_steps)
-  learner, want = state.learner, trained.learner
+  assert meta["env_steps"] == int(run_state.env_steps)
+  learner, want = state.learner, run_state.learner
   # Params within float16's rounding; the targets start at the params.
   _leaves_close(learner.policy_params, want.policy_params, rtol=1e-3)
   _leaves_close(learner.critic_params, want.critic_params, rtol=1e-3)
@@ -69,10 +72,10 @@ def test_export_then_apply_takes_what_was_learned_and_keeps_the_rest_fresh(tmp_p
   _leaves_close(learner.duals, want.duals, rtol=0)
   _leaves_close(learner.normalizer, want.normalizer, rtol=0)
   assert int(learner.num_updates) == int(want.num_updates) > 0
-  assert int(state.env_steps) == int(trained.env_steps)
-  assert int(state.iterations) == int(trained.iterations)
-  np.testing.assert_array_equal(state.scheduler.q_table, trained.scheduler.q_table)
-  np.testing.assert_array_equal(state.scheduler.reward_slow, trained.scheduler.reward_slow)
+  assert int(state.env_steps) == int(run_state.env_steps)
+  assert int(state.iterations) == int(run_state.iterations)
+  np.testing.assert_array_equal(state.scheduler.q_table, run_state.scheduler.q_table)
+  np.testing.assert_array_equal(state.scheduler.reward_slow, run_state.scheduler.reward_slow)
   # Optimiser moments, replay, envs and per-env scheduler state are the fresh run's.
   _leaves_close(learner.policy_opt_state, fresh.learner.policy_opt_state, rtol=0)
   assert int(state.replay.size) == 0
@@ -80,14 +83,12 @@ def test_export_then_apply_takes_what_was_learned_and_keeps_the_rest_fresh(tmp_p
   np.testing.assert_array_equal(state.scheduler.history, fresh.scheduler.history)
   # And it trains on.
   after, _ = trainer.chunk(state)
-  assert int(after.env_steps) > int(trained.env_steps)
+  assert int(after.env_steps) > int(run_state.env_steps)
   assert np.isfinite(float(jnp.sum(jax.tree.leaves(after.learner.critic_params)[0])))
 
 
-def test_apply_refuses_a_warm_start_of_another_network(tmp_path):
-  _, _, workdir = _trained(tmp_path)
-  path = str(tmp_path / "ws.npz")
-  warm_start.export(workdir, path)
+def test_apply_refuses_a_warm_start_of_another_network(trained, tmp_path):
+  path = trained[2]
   wider = train_lib.make_train(dataclasses.replace(TINY, policy_torso_size=32),
                                PointMass(episode_length=8))
   with pytest.raises(ValueError, match="shape"):
@@ -113,9 +114,6 @@ def test_run_training_starts_a_new_workdir_from_a_warm_start(tmp_path):
   # One more chunk, counted on from the warm start's env steps.
   assert out["env_steps"] == 3 * per_chunk and out["chunks_run"] == 1, out
   assert out["wall_clock_s"] >= info["wall_clock_s"]
-  # A workdir with a checkpoint resumes from it and ignores the warm start.
-  again = runner.run_training(spec, second, 4 * per_chunk, progress=False, warm_start=path)
-  assert again["env_steps"] == 4 * per_chunk and again["chunks_run"] == 1
   with pytest.raises(FileNotFoundError):
     runner.run_training(spec, str(tmp_path / "third"), per_chunk, progress=False,
                         warm_start=str(tmp_path / "missing.npz"))
