@@ -62,11 +62,14 @@ def _half_if_exact_enough(x: np.ndarray) -> np.ndarray:
 
 def export(workdir: str, path: str) -> Dict[str, Any]:
   """Writes the warm start of `workdir`'s newest checkpoint to `path` (.npz); returns its meta."""
-  ckpt = checkpoint_lib.Checkpointer(os.path.join(workdir, "checkpoints"), save_replay=False)
+  directory = os.path.join(workdir, "checkpoints")
+  if not os.path.isdir(directory):  # (the Checkpointer would create it)
+    raise FileNotFoundError("no checkpoint under %s" % directory)
+  ckpt = checkpoint_lib.Checkpointer(directory, save_replay=False)
   try:
     step = ckpt.latest_step()
     if step is None:
-      raise FileNotFoundError("no checkpoint under %s/checkpoints" % workdir)
+      raise FileNotFoundError("no checkpoint under %s" % directory)
     raw = ckpt.restore_raw("state", step)
     meta = ckpt.read_meta(step)
   finally:

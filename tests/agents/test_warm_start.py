@@ -95,6 +95,7 @@ def test_apply_refuses_a_warm_start_of_another_network(trained, tmp_path):
     warm_start.apply(wider.init(jax.random.PRNGKey(0)), path)
   with pytest.raises(FileNotFoundError):
     warm_start.export(str(tmp_path / "empty"), str(tmp_path / "x.npz"))
+  assert not (tmp_path / "empty").exists()  # nothing made on the way
   np.savez(tmp_path / "other.npz", a=np.zeros(2))
   with pytest.raises(ValueError, match="not a warm start"):
     warm_start.read(str(tmp_path / "other.npz"))
