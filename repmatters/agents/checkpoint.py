@@ -25,6 +25,13 @@ import orbax.checkpoint as ocp
 from repmatters.agents import replay as replay_lib
 
 
+# TrainState subtrees (name-tuple prefixes) that belong to the running envs' episodes, not to
+# what the run learned: kept fresh where a state is grafted (another physics backend, a warm start).
+PER_ENV_FIELDS = (("env_state",), ("agent_obs",), ("episodes",)) + tuple(
+    ("scheduler", f) for f in ("intention", "segment", "step", "history", "segment_returns",
+                               "stand_in", "pending"))
+
+
 def _is_key(x) -> bool:
   return hasattr(x, "dtype") and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
 

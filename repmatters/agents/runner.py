@@ -71,9 +71,6 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
 
 # Per-env acting state: reset (from a fresh init) when a checkpoint's env state does not fit the
 # running program, e.g. written under MuJoCo Warp and resumed on a machine without it.
-PER_ENV_FIELDS = (("env_state",), ("agent_obs",), ("episodes",)) + tuple(
-    ("scheduler", f) for f in ("intention", "segment", "step", "history", "segment_returns",
-                               "stand_in", "pending"))
 
 
 def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, Any]]:
@@ -93,7 +90,7 @@ def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, A
                     "another physics backend?): restoring learner, replay and scheduler tables, "
                     "starting new episodes (%s)", len(stored), len(ours), err)
     fresh = trainer.init(key)
-    keep = PER_ENV_FIELDS + (() if checkpointer.save_replay else (("replay",),))
+    keep = checkpoint_lib.PER_ENV_FIELDS + (() if checkpointer.save_replay else (("replay",),))
     state = checkpoint_lib.graft(fresh, raw, keep)
     return state, checkpointer.read_meta()
 

@@ -25,13 +25,11 @@ import numpy as np
 from repmatters.agents import checkpoint as checkpoint_lib
 
 FORMAT = 1
-# Name-tuple prefixes of the TrainState leaves a warm start keeps.
+# Name-tuple prefixes of the TrainState leaves a warm start keeps (the scheduler's without its
+# per-env fields, checkpoint.PER_ENV_FIELDS).
 KEPT = (
     ("learner", "policy_params"), ("learner", "critic_params"), ("learner", "duals"),
-    ("learner", "normalizer"), ("learner", "num_updates"),
-    ("scheduler", "q_table"), ("scheduler", "main_reward_seen"), ("scheduler", "reward_seen"),
-    ("scheduler", "executed_reward"), ("scheduler", "executed_known"),
-    ("scheduler", "reward_fast"), ("scheduler", "reward_slow"), ("scheduler", "episodes"),
+    ("learner", "normalizer"), ("learner", "num_updates"), ("scheduler",),
     ("env_steps",), ("iterations",),
 )
 # Leaves stored in float16 when every value fits it (the network weights).
@@ -44,6 +42,10 @@ _META = "__meta__"
 
 def _under(names: Tuple[str, ...], prefixes: Sequence[Tuple[str, ...]]) -> bool:
   return any(names[:len(p)] == p for p in prefixes)
+
+
+def _kept(names: Tuple[str, ...]) -> bool:
+  return _under(names, KEPT) and not _under(names, checkpoint_lib.PER_ENV_FIELDS)
 
 
 def _flat(tree: Any) -> Dict[Tuple[str, ...], Any]:
@@ -76,7 +78,7 @@ def export(workdir: str, path: str) -> Dict[str, Any]:
     ckpt.close()
   arrays = {}
   for names, x in _flat(raw).items():
-    if not _under(names, KEPT):
+    if not _kept(names):
       continue
     x = np.asarray(x)
     arrays["/".join(names)] = _half_if_exact_enough(x) if _under(names, HALF) else x
@@ -120,7 +122,7 @@ def apply(state: Any, path: str) -> Tuple[Any, Dict[str, Any]]:
     for target, tracked in TARGETS.items():
       if names[:len(target)] == target:
         source = tracked + names[len(target):]
-    if not _under(source, KEPT):
+    if not _kept(source):
       return ref
     key = "/".join(source)
     if key not in arrays:
