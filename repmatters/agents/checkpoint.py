@@ -23,13 +23,13 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from repmatters.agents import replay as replay_lib
+from repmatters.agents import schedulers
 
 
 # TrainState subtrees (name-tuple prefixes) that belong to the running envs' episodes, not to
 # what the run learned: kept fresh where a state is grafted (another physics backend, a warm start).
 PER_ENV_FIELDS = (("env_state",), ("agent_obs",), ("episodes",)) + tuple(
-    ("scheduler", f) for f in ("intention", "segment", "step", "history", "segment_returns",
-                               "stand_in", "pending"))
+    ("scheduler", f) for f in schedulers.PER_ENV_FIELDS)
 
 
 def _is_key(x) -> bool:

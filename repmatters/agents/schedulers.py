@@ -40,6 +40,10 @@ from repmatters.agents.config import Config
 
 KINDS = ("uniform", "sacq", "sacq_improved")
 UNIFORM = -1  # stand_in value: uniform choices for the episode.
+# SchedulerState fields with a leading env axis [N, ...] (the running episodes); the others are
+# global (the tables and statistics of what the run learned).
+PER_ENV_FIELDS = ("intention", "segment", "step", "history", "segment_returns", "stand_in",
+                  "pending")
 
 
 @struct.dataclass

@@ -26,12 +26,10 @@ from typing import Any, Optional
 import jax
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
+from repmatters.agents import schedulers
 from repmatters.agents import train as train_lib
 
 AXIS = "batch"
-# Scheduler fields with a leading env axis; the rest of SchedulerState is global.
-_SCHEDULER_PER_ENV = ("intention", "segment", "step", "history", "segment_returns", "stand_in",
-                      "pending")
 
 
 def maybe_initialize_distributed() -> bool:
@@ -84,7 +82,7 @@ def state_shardings(state: train_lib.TrainState, mesh: Mesh) -> Any:
   every = lambda tree, sharding: jax.tree.map(lambda _: sharding, tree)
   sched = state.scheduler
   sched_shardings = sched.replace(**{
-      f.name: (by_env if f.name in _SCHEDULER_PER_ENV else replicated)
+      f.name: (by_env if f.name in schedulers.PER_ENV_FIELDS else replicated)
       for f in dataclasses.fields(sched)})
   return train_lib.TrainState(
       learner=every(state.learner, replicated),

@@ -1,5 +1,6 @@
 """Scheduler state machines: segment switching, Q-table updates, SAC-Q and the improved rule."""
 
+import dataclasses
 import functools
 
 import jax
@@ -7,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from repmatters.agents import schedulers
 from repmatters.agents.schedulers import UNIFORM, Scheduler, decode_prefix, describe_table
 
 
@@ -218,3 +220,14 @@ def test_main_task_fraction_out_of_range_is_rejected():
   with pytest.raises(ValueError, match="main_task_fraction"):
     Scheduler("uniform", num_tasks=3, main_task=1, episode_length=6, switch_every=2,
               main_task_fraction=1.5)
+
+
+@pytest.mark.parametrize("kind", schedulers.KINDS)
+def test_per_env_fields_are_exactly_those_with_a_leading_env_axis(kind):
+  # sharding splits these along the env axis; checkpoint grafts and warm starts keep them fresh.
+  num_envs = 7  # a size no global field has
+  sched = Scheduler(kind, num_tasks=3, main_task=2, episode_length=8, switch_every=2)
+  state = sched.init(jax.random.PRNGKey(0), num_envs)
+  leading = {f.name for f in dataclasses.fields(state)
+             if getattr(state, f.name).ndim and getattr(state, f.name).shape[0] == num_envs}
+  assert leading == set(schedulers.PER_ENV_FIELDS)
