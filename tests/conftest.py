@@ -10,3 +10,12 @@ from repmatters import cpu_flags
 
 cpu_flags.set_cpu_flags()
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+# One persistent XLA compilation cache for the test run (and later runs of this checkout): the two
+# xdist workers and the binaries the tests start as subprocesses compile many of the same MJX
+# programs. Keyed by the program, the XLA flags and the jax version, so a stale entry is never
+# read. Set JAX_COMPILATION_CACHE_DIR to move it; tests that check caching use their own.
+os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR",
+    os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".pytest_cache",
+                 "jax"))
