@@ -14,10 +14,8 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # One persistent XLA compilation cache for the test run (and later runs of this checkout): the two
 # xdist workers and the binaries the tests start as subprocesses compile many of the same MJX
 # programs. Keyed by the program, the XLA flags and the jax version, so a stale entry is never
-# read; least recently used entries go beyond 2 GiB (one cold run writes about 50 MB). Set
-# JAX_COMPILATION_CACHE_DIR to move it; tests that check caching use their own.
+# read. Set JAX_COMPILATION_CACHE_DIR to move it; tests that check caching use their own.
 os.environ.setdefault(
     "JAX_COMPILATION_CACHE_DIR",
     os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".pytest_cache",
                  "jax"))
-os.environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(2 << 30))
