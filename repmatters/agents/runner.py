@@ -69,10 +69,6 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
   return out
 
 
-# Per-env acting state: reset (from a fresh init) when a checkpoint's env state does not fit the
-# running program, e.g. written under MuJoCo Warp and resumed on a machine without it.
-
-
 def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, Any]]:
   """The checkpointed TrainState; if only its env state differs in structure from this
   program's (another physics backend), everything else is restored and the envs start new
