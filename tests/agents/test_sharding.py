@@ -11,8 +11,7 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 
 def _check(names, *args):
   env = dict(os.environ)
-  env["XLA_FLAGS"] = ("--xla_cpu_use_fusion_emitters=false "
-                      "--xla_force_host_platform_device_count=4")
+  env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4").strip()
   env["JAX_PLATFORMS"] = "cpu"
   proc = subprocess.run([sys.executable, os.path.join(HERE, "sharding_check.py"), names]
                         + list(args), cwd=ROOT, env=env, capture_output=True, text=True,

@@ -37,7 +37,7 @@ print("loaded", rep.name, z.shape)
 
 
 def _python(code, workdir, devices):
-  flags = "--xla_cpu_use_fusion_emitters=false"
+  flags = os.environ.get("XLA_FLAGS", "")   # the suite's (conftest.py): CPU speed flags
   if devices > 1:
     flags += " --xla_force_host_platform_device_count=%d" % devices
   env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")

@@ -33,7 +33,9 @@ def test_matrix_is_fixed_truncated_normal():
   a = rep.init(jax.random.PRNGKey(0), img)["projection"]
   b = rep.init(jax.random.PRNGKey(99), img)["projection"]
   np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # rng ignored: fixed seed
-  np.testing.assert_array_equal(np.asarray(a), m)
+  # The same draw; under jit XLA may round the scale product differently (3.7e-9 seen on CPU
+  # without LLVM optimisation, 2026-12-18).
+  np.testing.assert_allclose(np.asarray(a), m, rtol=1e-6, atol=0)
 
 
 def test_dims_per_size_and_bounded():
