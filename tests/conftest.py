@@ -12,9 +12,10 @@ cpu_flags.set_cpu_flags()
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 # Tests compile many MJX programs and run each for a few small steps, so XLA's CPU compile time
-# is most of the suite: without LLVM's optimisation passes it compiles about 40% faster and the
-# tiny batches run about as fast (clean suite, 2-core CPU, 2026-12-18: 1833 s -> 1060 s). Binaries
-# and the GPU keep the default level. Tests that start subprocesses pass this XLA_FLAGS on.
+# is most of the suite: without LLVM's optimisation passes it compiles about 40% faster, and only
+# the tests that train for long run slower (suite on 2 CPU cores, 2026-12-18: 1833 s -> 1007 s;
+# the Transporter tracking test 96 s -> 110 s). Binaries and the GPU keep the default level.
+# Tests that start subprocesses pass this XLA_FLAGS on.
 OPT_LEVEL_FLAG = "--xla_backend_optimization_level"
 if OPT_LEVEL_FLAG not in os.environ.get("XLA_FLAGS", ""):
   os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " %s=0" % OPT_LEVEL_FLAG).strip()
