@@ -25,11 +25,18 @@ def _jaxlib_knows_flag() -> bool:
   return (major, minor) < (0, 11)
 
 
+def with_flag(flags: str, flag: str, name: str = None) -> str:
+  """An XLA_FLAGS value with `flag` appended, unless `name` (default: `flag` itself) is in it."""
+  if (name or flag) in flags:
+    return flags
+  return (flags + " " + flag).strip()
+
+
 def set_cpu_flags() -> None:
   flags = os.environ.get("XLA_FLAGS", "")
   if FLAG in flags or not _jaxlib_knows_flag():
     return
-  os.environ["XLA_FLAGS"] = (flags + " " + FLAG).strip()
+  os.environ["XLA_FLAGS"] = with_flag(flags, FLAG)
   if "jax" in sys.modules:
     import warnings  # pylint: disable=import-outside-toplevel
     warnings.warn("repmatters imported after jax: set XLA_FLAGS=%s before importing jax" % FLAG)

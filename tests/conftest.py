@@ -16,9 +16,9 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # the tests that train for long run slower (suite on 2 CPU cores, 2026-12-18: 1833 s -> 1007 s;
 # the Transporter tracking test 96 s -> 110 s). Binaries and the GPU keep the default level.
 # Tests that start subprocesses pass this XLA_FLAGS on.
-OPT_LEVEL_FLAG = "--xla_backend_optimization_level"
-if OPT_LEVEL_FLAG not in os.environ.get("XLA_FLAGS", ""):
-  os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " %s=0" % OPT_LEVEL_FLAG).strip()
+os.environ["XLA_FLAGS"] = cpu_flags.with_flag(os.environ.get("XLA_FLAGS", ""),
+                                              "--xla_backend_optimization_level=0",
+                                              name="--xla_backend_optimization_level")
 
 # One persistent XLA compilation cache for the test run (and later runs of this checkout): the two
 # xdist workers and the binaries the tests start as subprocesses compile many of the same MJX

@@ -5,13 +5,16 @@ import os
 import subprocess
 import sys
 
+from repmatters import cpu_flags
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 
 
 def _check(names, *args):
   env = dict(os.environ)
-  env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4").strip()
+  env["XLA_FLAGS"] = cpu_flags.with_flag(env.get("XLA_FLAGS", ""),
+                                         "--xla_force_host_platform_device_count=4")
   env["JAX_PLATFORMS"] = "cpu"
   proc = subprocess.run([sys.executable, os.path.join(HERE, "sharding_check.py"), names]
                         + list(args), cwd=ROOT, env=env, capture_output=True, text=True,

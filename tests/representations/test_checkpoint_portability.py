@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+from repmatters import cpu_flags
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 SAVE = """
@@ -39,7 +41,7 @@ print("loaded", rep.name, z.shape)
 def _python(code, workdir, devices):
   flags = os.environ.get("XLA_FLAGS", "")   # the suite's (conftest.py): CPU speed flags
   if devices > 1:
-    flags += " --xla_force_host_platform_device_count=%d" % devices
+    flags = cpu_flags.with_flag(flags, "--xla_force_host_platform_device_count=%d" % devices)
   env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
   proc = subprocess.run([sys.executable, "-c", "WORKDIR = %r\n" % workdir + code], cwd=ROOT,
                         env=env, capture_output=True, text=True, timeout=300)
