@@ -13,6 +13,7 @@ import jax.numpy as jnp
 from matplotlib.path import Path
 import numpy as np
 from repmatters.data import reader, states
+from repmatters.representations import metrics
 from repmatters.sim import scene
 
 SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32)
@@ -57,19 +58,19 @@ def main(directory, size=64, out=None):
       return (fr["segmentation"], fr["object_centres"],
               jax.vmap(lambda c: view.project(d, c, jnp.int32(0)))(corners))  # [3, 8, 2]
     seg, centre, corners = map(np.asarray, jax.jit(jax.vmap(one))(jnp.asarray(ds.steps["qpos"][idx])))
+    labels = [states.SEGMENT_NAMES.index(name) for name in states.CUBES]
+    mask_c, seen = metrics.mask_centroids(seg, labels)                         # [B, 3, 2], [B, 3]
     rows, cover = [], {}
     for b in range(len(idx)):
-      for k, name in enumerate(states.CUBES):
-        label = states.SEGMENT_NAMES.index(name)
-        mask = seg[b] == label
-        if not mask.any():
+      for k, label in enumerate(labels):
+        if not seen[b, k]:
           continue
+        mask = seg[b] == label
         h = hull(corners[b, k])
         area, hull_c = area_centroid(h)
-        r, c = np.nonzero(mask)
-        mask_c = np.array([c.mean() + 0.5, r.mean() + 0.5])
         shown = mask.sum() / area
-        rows.append((shown, np.linalg.norm(mask_c - centre[b, k]), np.linalg.norm(hull_c - centre[b, k])))
+        rows.append((shown, np.linalg.norm(mask_c[b, k] - centre[b, k]),
+                     np.linalg.norm(hull_c - centre[b, k])))
         if shown < 0.7:
           inside = Path(h).contains_points(pixels).reshape(size, size)
           hidden = seg[b][inside & ~mask]
