@@ -11,7 +11,7 @@ import numpy as np
 from mujoco import mjx
 
 from repmatters import overrides
-from repmatters.sim import controller, kinematics, rewards, scene
+from repmatters.sim import controller, kinematics, layout, rewards, scene
 from repmatters.sim.types import State
 
 PROPRIO_SIZE = 45      # per frame: q 7, qvel 7, torque 7, finger ticks 1 / ticks/s 1, F/T 6,
@@ -34,6 +34,12 @@ def default_config() -> ml_collections.ConfigDict:
   c.drop_height = 0.003        # cubes start this far above the floor
   c.cube_spread = 0.058        # cube centres within +-spread of the basket centre (x, y)
   c.cube_min_distance = 0.075  # > cube diagonal: no overlap whatever the yaw
+  # Push's initial layout: "shared" (the lift / stack one; 70% of push episodes then start with
+  # a cube on its own MATCH target) or "unsolved" (`sim/layout.py`: green / yellow at least
+  # push_own_clearance from their own targets, no cube within push_foreign_clearance of another's).
+  c.push_layout = "shared"
+  c.push_own_clearance = 0.035
+  c.push_foreign_clearance = 0.03
   c.init_tcp_lo = [0.53, -0.07, 0.17]
   c.init_tcp_hi = [0.67, 0.07, 0.26]
   c.init_yaw = float(np.pi / 4)
@@ -106,6 +112,8 @@ class SawyerBasketEnv:
     self.impl = resolve_impl(config.impl)
     self.mj_model = scene.build_mj_model(config.timestep, config.solver_iterations,
                                          config.ls_iterations, config.impratio)
+    if config.push_layout not in ("shared", "unsolved"):
+      raise ValueError("push_layout must be 'shared' or 'unsolved', got %r" % config.push_layout)
     self.n_substeps = int(round(config.control_dt / config.timestep))
     if abs(self.n_substeps * config.timestep - config.control_dt) > 1e-9:
       raise ValueError("control_dt must be a multiple of timestep")
@@ -245,11 +253,22 @@ class SawyerBasketEnv:
   # ------------------------------------------------------------------ API
   @_full_precision
   def reset(self, key: jax.Array) -> State:
-    """Cubes dropped at random in the basket and settled, TCP at a random pose in the workspace."""
+    """Cubes dropped at random in the basket and settled, TCP at a random pose in the workspace.
+
+    Push with `push_layout="unsolved"` draws its own layout (`sim/layout.py`): no cube starts
+    on its MATCH target.
+    """
     c = self.config
     ids = self.ids
     k_cube, k_yaw, k_tcp, k_tyaw, k_next = jax.random.split(key, 5)
-    xy = self._sample_cubes(k_cube)                                    # [3, 2]
+    if self.domain == "push" and c.push_layout == "unsolved":
+      xy = layout.sample_push_layout(
+          k_cube, center=jnp.asarray(scene.BASKET_CENTER[:2]),
+          targets=jnp.asarray(self.match_targets[:, :2]), spread=c.cube_spread,
+          min_distance=c.cube_min_distance, own_clearance=c.push_own_clearance,
+          foreign_clearance=c.push_foreign_clearance)                 # [3, 2]
+    else:
+      xy = self._sample_cubes(k_cube)                                  # [3, 2]
     cube_yaw = jax.random.uniform(k_yaw, (3,), minval=-np.pi, maxval=np.pi)
     tcp = jax.random.uniform(k_tcp, (3,), minval=jnp.asarray(c.init_tcp_lo),
                              maxval=jnp.asarray(c.init_tcp_hi))
