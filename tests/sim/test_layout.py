@@ -27,7 +27,7 @@ def test_validity_rules_each_reject():
   cases = {   # offsets from the basket centre (green, yellow, blue); the rule each breaks
       "own_clearance": [[-0.045, 0.045], [0.045, 0.045], [-0.045, -0.045]],      # green on t1
       "foreign_clearance": [[0.045, 0.045], [-0.045, 0.045], [-0.045, -0.045]],  # yellow on t1
-      "min_distance": [[-0.037, -0.028], [-0.008, 0.057], [0.03, -0.007]],       # blue 7 cm from green
+      "min_distance": [[-0.037, -0.028], [-0.008, 0.057], [0.03, -0.007]],  # blue 7 cm from green
   }
   for rule, offsets in cases.items():
     xy = jnp.asarray(offsets) + CENTER
