@@ -43,11 +43,11 @@ def main(_):
     own = np.linalg.norm(cubes[:, :2] - t[None], axis=-1)                 # [R, 2]
     run = jax.jit(lambda k, e=env: expert.rollout(e, k, _EXPERT_ENVS.value, 600))
     t0 = time.time()
-    final, steps = run(jax.random.PRNGKey(0))
+    _, steps = run(jax.random.PRNGKey(0))
     wall = time.time() - t0
     success = np.asarray(steps["success"])                                 # [T, N]
-    st0 = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.split(
-        jax.random.PRNGKey(0))[0], _EXPERT_ENVS.value))
+    # The expert's initial states: `expert.rollout` resets with the first half of its key.
+    st0 = reset(jax.random.split(jax.random.split(jax.random.PRNGKey(0))[0], _EXPERT_ENVS.value))
     c0 = np.asarray(st0.data.xpos[:, env.ids.cube_body])[..., :2]          # [N, 3, 2]
     blocked = np.zeros(len(c0), bool)
     for cube, target in ((0, 0), (1, 1)):
