@@ -35,11 +35,10 @@ def default_config() -> ml_collections.ConfigDict:
   c.cube_spread = 0.058        # cube centres within +-spread of the basket centre (x, y)
   c.cube_min_distance = 0.075  # > cube diagonal: no overlap whatever the yaw
   # Push's initial layout: "shared" (the lift / stack one; 70% of push episodes then start with
-  # a cube on its own MATCH target) or "unsolved" (`sim/layout.py`: green / yellow at least
-  # push_own_clearance from their own targets, no cube within push_foreign_clearance of another's).
+  # a cube on its own MATCH target) or "unsolved" (the same rules, and green / yellow at least
+  # push_own_clearance from their own targets: `sim/layout.py`).
   c.push_layout = "shared"
   c.push_own_clearance = 0.035
-  c.push_foreign_clearance = 0.03
   c.init_tcp_lo = [0.53, -0.07, 0.17]
   c.init_tcp_hi = [0.67, 0.07, 0.26]
   c.init_yaw = float(np.pi / 4)
@@ -139,34 +138,17 @@ class SawyerBasketEnv:
     return mjx.make_data(self.mjx_model, impl="jax")
 
   def _sample_cubes(self, key: jax.Array) -> jax.Array:
-    """f32[3, 2] cube xy: pairwise >= min distance, none on another cube's MATCH target.
-
-    Sequential rejection sampling, blue first (it must avoid both targets), then green (away from
-    t2), then yellow (away from t1); 4 independent attempts of 128 candidates per cube, measured
-    to succeed on > 99.9% of keys, with a fixed valid arrangement as the last resort.
-    """
+    """f32[3, 2] cube xy (`sim/layout.py`): pairwise >= cube_min_distance, none that close to
+    another cube's MATCH target; push with `push_layout="unsolved"` also keeps green and yellow
+    push_own_clearance from their own."""
     c = self.config
-    n_attempt, n_cand = 4, 128
-    center = jnp.asarray(scene.BASKET_CENTER[:2])
-    t1, t2 = (jnp.asarray(t[:2]) for t in self.match_targets)
-    cand = jax.random.uniform(key, (3, n_attempt, n_cand, 2), minval=-c.cube_spread,
-                              maxval=c.cube_spread) + center
-    order = (2, 0, 1)                                  # blue, green, yellow
-    avoid = {2: (t1, t2), 0: (t2,), 1: (t1,)}
-    chosen = {}
-    valid = jnp.ones(n_attempt, bool)
-    for cube in order:
-      ok = jnp.ones((n_attempt, n_cand), bool)
-      for t in avoid[cube]:
-        ok &= jnp.linalg.norm(cand[cube] - t, axis=-1) >= c.cube_min_distance
-      for prev in chosen.values():                      # prev: [A, 2]
-        ok &= jnp.linalg.norm(cand[cube] - prev[:, None], axis=-1) >= c.cube_min_distance
-      idx = jnp.argmax(ok, axis=1)                      # [A]
-      chosen[cube] = jnp.take_along_axis(cand[cube], idx[:, None, None], axis=1)[:, 0]
-      valid &= jnp.any(ok, axis=1)
-    xy = jnp.stack([chosen[0], chosen[1], chosen[2]], axis=1)   # [A, 3, 2]
-    fallback = center + jnp.array([[0.0, 0.055], [0.055, 0.0], [-0.055, -0.055]], jnp.float32)
-    return jnp.where(jnp.any(valid), xy[jnp.argmax(valid)], fallback)
+    unsolved = self.domain == "push" and c.push_layout == "unsolved"
+    return layout.sample_cube_layout(
+        key, center=jnp.asarray(scene.BASKET_CENTER[:2]),
+        targets=jnp.asarray(self.match_targets[:, :2]), spread=c.cube_spread,
+        min_distance=c.cube_min_distance,
+        own_clearance=c.push_own_clearance if unsolved else 0.0,
+        attempts=32 if unsolved else 4, candidates=256 if unsolved else 128)
 
   def _facts(self, data) -> rewards.Facts:
     ids = self.ids
@@ -255,20 +237,12 @@ class SawyerBasketEnv:
   def reset(self, key: jax.Array) -> State:
     """Cubes dropped at random in the basket and settled, TCP at a random pose in the workspace.
 
-    Push with `push_layout="unsolved"` draws its own layout (`sim/layout.py`): no cube starts
-    on its MATCH target.
+    Push with `push_layout="unsolved"` keeps green and yellow off their MATCH targets.
     """
     c = self.config
     ids = self.ids
     k_cube, k_yaw, k_tcp, k_tyaw, k_next = jax.random.split(key, 5)
-    if self.domain == "push" and c.push_layout == "unsolved":
-      xy = layout.sample_push_layout(
-          k_cube, center=jnp.asarray(scene.BASKET_CENTER[:2]),
-          targets=jnp.asarray(self.match_targets[:, :2]), spread=c.cube_spread,
-          min_distance=c.cube_min_distance, own_clearance=c.push_own_clearance,
-          foreign_clearance=c.push_foreign_clearance)                 # [3, 2]
-    else:
-      xy = self._sample_cubes(k_cube)                                  # [3, 2]
+    xy = self._sample_cubes(k_cube)                                    # [3, 2]
     cube_yaw = jax.random.uniform(k_yaw, (3,), minval=-np.pi, maxval=np.pi)
     tcp = jax.random.uniform(k_tcp, (3,), minval=jnp.asarray(c.init_tcp_lo),
                              maxval=jnp.asarray(c.init_tcp_hi))

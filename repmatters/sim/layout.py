@@ -1,33 +1,33 @@
-"""An initial cube layout for the push (match positions) domain in which the main task starts
-unsolved (`default_config().push_layout = "unsolved"`; the default, "shared", is the lift / stack
-layout).
+"""Initial cube layouts: the one sampler of lift, stack and push, and its rules.
 
-The lift / stack layout (`SawyerBasketEnv._sample_cubes`: centres at least 7.5 cm apart and at
-least 7.5 cm from any target that is not the cube's own, in a 11.6 cm square) leaves room for few
-arrangements, and in most of them green or yellow sits on its own MATCH target: on 512 CPU resets
-(2026-12-18) 69.5% of push episodes began with `match_positions` >= 1 and 3.3% already solved
-(`docs/measurements/cpu_s18/push_layout.json`).
-Here a layout of the three centres is drawn whole and kept only if
-- no two centres are closer than `min_distance` (the lift / stack rule: room for the fingers),
-- green and yellow are at least `own_clearance` from their own targets (outside `btol`'s 2 cm),
-- no cube is within `foreign_clearance` of a target that is not its own (blue of both),
-the first valid of `num_candidates` layouts is taken (uniform over the valid layouts), and a fixed
-valid layout is the last resort. The scripted expert, which lowers each cube onto the exact
-target, succeeds less often on these layouts (5 of 16 episodes against 16 of 16): a cube not its
-own is then usually within 7.5 cm of that target and in the way.
+Rules on the centres of green, yellow and blue (x, y), within +-spread of the basket centre:
+- no two centres closer than `min_distance` (more than a cube's diagonal: no overlap whatever the
+  yaw, room for the fingers);
+- no cube within `min_distance` of a MATCH target that is not its own (blue's of both), so that
+  a cube placed on its target never meets another;
+- green and yellow at least `own_clearance` from their own targets. Lift and stack, and push by
+  default (`push_layout="shared"`), use 0. There, on 512 CPU resets (2026-12-18), 69.5% of push
+  episodes began with `match_positions` >= 1 and 3.3% already solved
+  (`docs/measurements/cpu_s18/push_layout.json`). Push with `push_layout="unsolved"` uses
+  `push_own_clearance` (3.5 cm: outside `btol`'s 2 cm), so its main task starts unsolved.
+
+Sampling is sequential rejection, blue first (it avoids both targets), then green, then yellow,
+in independent attempts of `candidates` draws per cube; the first attempt in which every cube
+found a valid draw is kept, and `FALLBACK_XY` (valid under every rule above) is the last resort.
 """
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-# Offsets from the basket centre of green, yellow, blue: valid under the env's default rules
+# Offsets from the basket centre of green, yellow, blue, valid with either own clearance
 # (tests/sim/test_layout.py).
-FALLBACK_XY = np.array([[-0.037, -0.028], [-0.008, 0.057], [0.056, -0.007]], np.float32)
+FALLBACK_XY = np.array([[0.0, 0.055], [0.055, 0.0], [-0.055, -0.055]], np.float32)
+_ORDER = (2, 0, 1)                                  # blue, green, yellow
 
 
-def push_layout_valid(xy: jax.Array, targets: jax.Array, *, min_distance: float,
-                      own_clearance: float, foreign_clearance: float) -> jax.Array:
+def layout_valid(xy: jax.Array, targets: jax.Array, *, min_distance: float,
+                 own_clearance: float) -> jax.Array:
   """bool[...]: the rules above. xy: [..., 3, 2] (green, yellow, blue); targets: [2, 2]
   (green's, yellow's)."""
   ok = jnp.ones(xy.shape[:-2], bool)
@@ -35,15 +35,35 @@ def push_layout_valid(xy: jax.Array, targets: jax.Array, *, min_distance: float,
     ok &= jnp.linalg.norm(xy[..., i, :] - xy[..., j, :], axis=-1) >= min_distance
   dist = jnp.linalg.norm(xy[..., :, None, :] - targets, axis=-1)                  # [..., 3, 2]
   own = jnp.array([[True, False], [False, True], [False, False]])
-  ok &= jnp.all(jnp.where(own, dist >= own_clearance, dist >= foreign_clearance), axis=(-2, -1))
+  ok &= jnp.all(jnp.where(own, dist >= own_clearance, dist >= min_distance), axis=(-2, -1))
   return ok
 
 
-def sample_push_layout(key: jax.Array, *, center: jax.Array, targets: jax.Array, spread: float,
-                       min_distance: float, own_clearance: float, foreign_clearance: float,
-                       num_candidates: int = 4096) -> jax.Array:
-  """f32[3, 2] centres of green, yellow, blue, within +-spread of `center` in x and y."""
-  xy = jax.random.uniform(key, (num_candidates, 3, 2), minval=-spread, maxval=spread) + center
-  valid = push_layout_valid(xy, targets, min_distance=min_distance, own_clearance=own_clearance,
-                            foreign_clearance=foreign_clearance)                  # [K]
+def sample_cube_layout(key: jax.Array, *, center: jax.Array, targets: jax.Array, spread: float,
+                       min_distance: float, own_clearance: float = 0.0, attempts: int = 4,
+                       candidates: int = 128) -> jax.Array:
+  """f32[3, 2] centres of green, yellow, blue.
+
+  With own_clearance 0, the default 4 attempts of 128 draws succeed on > 99.9% of keys; with
+  push's 3.5 cm, 32 of 256 (`SawyerBasketEnv`'s choice for it) fell back on 0 of 4,000 keys in a
+  NumPy simulation of this sampler (2026-12-19) and 16 of 256 on 0.9%.
+  """
+  cand = jax.random.uniform(key, (3, attempts, candidates, 2), minval=-spread,
+                            maxval=spread) + center                          # [3, A, C, 2]
+  t_own = {0: targets[0], 1: targets[1]}
+  t_foreign = {2: (targets[0], targets[1]), 0: (targets[1],), 1: (targets[0],)}
+  chosen = {}
+  valid = jnp.ones(attempts, bool)
+  for cube in _ORDER:
+    ok = jnp.ones((attempts, candidates), bool)
+    for t in t_foreign[cube]:
+      ok &= jnp.linalg.norm(cand[cube] - t, axis=-1) >= min_distance
+    if cube in t_own and own_clearance > 0:
+      ok &= jnp.linalg.norm(cand[cube] - t_own[cube], axis=-1) >= own_clearance
+    for prev in chosen.values():                      # prev: [A, 2]
+      ok &= jnp.linalg.norm(cand[cube] - prev[:, None], axis=-1) >= min_distance
+    idx = jnp.argmax(ok, axis=1)                      # [A]
+    chosen[cube] = jnp.take_along_axis(cand[cube], idx[:, None, None], axis=1)[:, 0]
+    valid &= jnp.any(ok, axis=1)
+  xy = jnp.stack([chosen[0], chosen[1], chosen[2]], axis=1)                  # [A, 3, 2]
   return jnp.where(jnp.any(valid), xy[jnp.argmax(valid)], jnp.asarray(FALLBACK_XY) + center)
