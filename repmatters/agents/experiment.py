@@ -36,6 +36,11 @@ class Spec:
   # Sim config settings, name=value (repmatters.sim.env.default_config), e.g. impratio=1.
   env_overrides: List[str] = dataclasses.field(default_factory=list)
 
+  def __post_init__(self):
+    # A push spec names its initial layout, so that a later change of the default cannot change
+    # what a workdir trains on (`_pin_push_layout`).
+    self.env_overrides = _pin_push_layout(self.task, self.env_overrides, "unsolved")
+
   def to_dict(self) -> Dict[str, Any]:
     return dataclasses.asdict(self)
 
@@ -45,7 +50,18 @@ class Spec:
     kept = {k: v for k, v in values.items() if k in names}
     if "env_overrides" not in values:   # written before the field existed: that physics
       kept["env_overrides"] = list(LEGACY_ENV_OVERRIDES)
+    # Push specs written before 2026-12-19 trained on the lift / stack layout.
+    kept["env_overrides"] = _pin_push_layout(kept.get("task", "lift"), kept["env_overrides"],
+                                             "shared")
     return cls(**kept)
+
+
+def _pin_push_layout(task: str, env_overrides: List[str], layout: str) -> List[str]:
+  """env_overrides with push_layout=<layout> added for push when it names none."""
+  overrides = list(env_overrides)
+  if task == "push" and not any(o.split("=", 1)[0].strip() == "push_layout" for o in overrides):
+    overrides.append("push_layout=" + layout)
+  return overrides
 
 
 # The sim settings of specs written before `env_overrides` existed (sessions 1-9): MuJoCo's

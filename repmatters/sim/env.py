@@ -34,10 +34,10 @@ def default_config() -> ml_collections.ConfigDict:
   c.drop_height = 0.003        # cubes start this far above the floor
   c.cube_spread = 0.058        # cube centres within +-spread of the basket centre (x, y)
   c.cube_min_distance = 0.075  # > cube diagonal: no overlap whatever the yaw
-  # Push's initial layout: "shared" (the lift / stack one; 70% of push episodes then start with
-  # a cube on its own MATCH target) or "unsolved" (the same rules, and green / yellow at least
-  # push_own_clearance from their own targets: `sim/layout.py`).
-  c.push_layout = "shared"
+  # Push's initial layout: "unsolved" (the lift / stack rules, and green / yellow at least
+  # push_own_clearance from their own targets: `sim/layout.py`) or "shared" (the lift / stack
+  # one, push's until 2026-12-19: 70% of push episodes then start with a cube on its own target).
+  c.push_layout = "unsolved"
   c.push_own_clearance = 0.035
   c.init_tcp_lo = [0.53, -0.07, 0.17]
   c.init_tcp_hi = [0.67, 0.07, 0.26]

@@ -44,3 +44,20 @@ def test_parse_env_overrides_types_and_errors():
     env_lib.parse_overrides(["impratio"])
   with pytest.raises(ValueError, match="point_mass"):
     experiment.make_env(experiment.Spec(task="point_mass", env_overrides=["impratio=2"]))
+
+
+def test_push_specs_name_their_layout(tmp_path):
+  """New push specs pin today's default; push specs written before it keep the shared layout."""
+  spec = experiment.Spec(task="push", physics="jax")
+  assert spec.env_overrides == ["push_layout=unsolved"]
+  assert experiment.Spec(task="lift").env_overrides == []
+  chosen = experiment.Spec(task="push", env_overrides=["push_layout=shared", "impratio=3"])
+  assert chosen.env_overrides == ["push_layout=shared", "impratio=3"]
+  experiment.write_spec(str(tmp_path), spec)
+  assert experiment.read_spec(str(tmp_path)).env_overrides == ["push_layout=unsolved"]
+  old = dict(spec.to_dict(), env_overrides=["impratio=10"])     # as written before 2026-12-19
+  with open(tmp_path / experiment.SPEC_FILE, "w") as f:
+    json.dump(old, f)
+  back = experiment.read_spec(str(tmp_path))
+  assert back.env_overrides == ["impratio=10", "push_layout=shared"]
+  assert experiment.make_env(back, with_cameras=False).config.push_layout == "shared"

@@ -71,7 +71,7 @@ def test_sampled_layouts_are_valid_and_spread():
 
 
 def test_push_layout_setting():
-  assert _C.push_layout == "shared"
+  assert _C.push_layout == "unsolved"
   with pytest.raises(ValueError, match="push_layout"):
     sim.make_env("push", impl="jax", push_layout="random")
 
