@@ -5,10 +5,10 @@ Rules on the centres of green, yellow and blue (x, y), within +-spread of the ba
   yaw, room for the fingers);
 - no cube within `min_distance` of a MATCH target that is not its own (blue's of both), so that
   a cube placed on its target never meets another;
-- green and yellow at least `own_clearance` from their own targets. Lift and stack, and push by
-  default (`push_layout="shared"`), use 0. There, on 512 CPU resets (2026-12-18), 69.5% of push
-  episodes began with `match_positions` >= 1 and 3.3% already solved
-  (`docs/measurements/cpu_s18/push_layout.json`). Push with `push_layout="unsolved"` uses
+- green and yellow at least `own_clearance` from their own targets. Lift and stack use 0, as
+  push did until 2026-12-19 (now `push_layout="shared"`): on 512 CPU resets, 69.5% of push
+  episodes then began with `match_positions` >= 1 and 3.3% already solved
+  (`docs/measurements/cpu_s18/push_layout.json`). Push's default, `push_layout="unsolved"`, uses
   `push_own_clearance` (3.5 cm: outside `btol`'s 2 cm), so its main task starts unsolved.
 
 Sampling is sequential rejection, blue first (it avoids both targets), then green, then yellow,

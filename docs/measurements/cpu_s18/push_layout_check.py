@@ -23,6 +23,8 @@ from repmatters.sim import expert, rewards
 
 _RESETS = flags.DEFINE_integer("resets", 512, "resets per layout")
 _EXPERT_ENVS = flags.DEFINE_integer("expert_envs", 16, "expert episodes per layout")
+_SEED = flags.DEFINE_integer("seed", 0, "key of the expert's episodes")
+_LAYOUTS = flags.DEFINE_list("layouts", ["shared", "unsolved"], "push_layout values to check")
 _OUT = flags.DEFINE_string("out", None, "JSON path")
 
 
@@ -30,7 +32,8 @@ def main(_):
   out = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "device": "CPU",
          "jax": jax.__version__}
   t = rewards.MATCH_TARGETS[:, :2]
-  for name in ("shared", "unsolved"):
+  out["seed"] = _SEED.value
+  for name in _LAYOUTS.value:
     env = sim.make_env("push", impl="jax", push_layout=name)
     mi = env.task_names.index("match_positions")
     reset = jax.jit(jax.vmap(env.reset))
@@ -43,11 +46,12 @@ def main(_):
     own = np.linalg.norm(cubes[:, :2] - t[None], axis=-1)                 # [R, 2]
     run = jax.jit(lambda k, e=env: expert.rollout(e, k, _EXPERT_ENVS.value, 600))
     t0 = time.time()
-    _, steps = run(jax.random.PRNGKey(0))
+    _, steps = run(jax.random.PRNGKey(_SEED.value))
     wall = time.time() - t0
     success = np.asarray(steps["success"])                                 # [T, N]
     # The expert's initial states: `expert.rollout` resets with the first half of its key.
-    st0 = reset(jax.random.split(jax.random.split(jax.random.PRNGKey(0))[0], _EXPERT_ENVS.value))
+    first_half = jax.random.split(jax.random.PRNGKey(_SEED.value))[0]
+    st0 = reset(jax.random.split(first_half, _EXPERT_ENVS.value))
     c0 = np.asarray(st0.data.xpos[:, env.ids.cube_body])[..., :2]          # [N, 3, 2]
     blocked = np.zeros(len(c0), bool)
     for cube, target in ((0, 0), (1, 1)):
