@@ -69,8 +69,8 @@ def rollout(env, key, num_envs, length, noise, chunk):
 
 def write_gif(env, qpos, path, cameras, size, every):
   from repmatters import render  # pylint: disable=import-outside-toplevel
+  from repmatters.agents import runner  # pylint: disable=import-outside-toplevel
   from mujoco import mjx  # pylint: disable=import-outside-toplevel
-  import imageio  # pylint: disable=import-outside-toplevel
   renderer = render.make_renderer(env.mj_model, cameras=tuple(cameras), height=size, width=size)
   data0 = env._make_data()  # pylint: disable=protected-access
 
@@ -78,10 +78,8 @@ def write_gif(env, qpos, path, cameras, size, every):
   def frames(q):
     d = jax.vmap(lambda qi: mjx.forward(env.mjx_model, data0.replace(qpos=qi)))(q)
     return jax.vmap(lambda di: renderer(env.mjx_model, di).rgb)(d)      # [T, C, H, W, 3]
-  imgs = np.asarray(frames(jnp.asarray(qpos[::every])))
-  grid = np.concatenate(list(np.moveaxis(imgs, 1, 0)), axis=2)           # [T, H, C*W, 3]
-  os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-  imageio.mimsave(path, list(grid), duration=0.05 * every, loop=0)
+  fps = int(round(1.0 / (env.config.control_dt * every)))
+  runner.write_gif(np.asarray(frames(jnp.asarray(qpos[::every]))), path, fps=fps)
   return path
 
 
