@@ -33,8 +33,8 @@ flags.DEFINE_bool("scheduled", False,
                   "one the checkpoint's scheduler table rates best given those run before")
 flags.DEFINE_integer("trace_envs", 0, "trace the first N main-task envs step by step (TCP and "
                      "cube height, grasp, fingers, actions) into <output>_trace.csv")
-flags.DEFINE_multi_string("env_override", None, "evaluate under these sim settings (name=value, "
-                          "e.g. impratio=10) instead of the ones the run trained with")
+flags.DEFINE_multi_string("env_override", None, "evaluate with these sim settings (name=value, "
+                          "e.g. impratio=10) set or replaced; the run's other settings stay")
 flags.DEFINE_integer("max_envs_per_call", 0, "envs per jitted evaluation call (0: 16 on the "
                      "CPU, where larger batches can deadlock in jaxlib's LAPACK, all at once on "
                      "the GPU; < 0: all at once)")

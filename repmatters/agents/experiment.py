@@ -64,6 +64,14 @@ def _pin_push_layout(task: str, env_overrides: List[str], layout: str) -> List[s
   return overrides
 
 
+def with_env_overrides(spec: Spec, env_overrides: List[str]) -> Spec:
+  """The spec with these sim settings (name=value) set or replaced; the settings it names no
+  new value for (push's layout, a legacy run's solver iterations) stay as the run trained."""
+  given = {o.split("=", 1)[0].strip() for o in env_overrides}
+  kept = [o for o in spec.env_overrides if o.split("=", 1)[0].strip() not in given]
+  return dataclasses.replace(spec, env_overrides=kept + list(env_overrides))
+
+
 # The sim settings of specs written before `env_overrides` existed (sessions 1-9): MuJoCo's
 # default impratio, under which a held cube creeps out of the gripper (BUILD_NOTES.md "Grasp
 # slip"), and 5 solver iterations.

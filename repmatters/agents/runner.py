@@ -294,7 +294,8 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   """Greedy (or, with sample_actions, stochastic) evaluation of the newest checkpoint of a
   workdir; writes JSON (and a GIF). With `scheduled`, the main task's episodes run the
   intentions the checkpoint's SAC-Q table rates best, segment by segment (train.make_train's
-  evaluate), and the JSON counts the intention sequences run. max_envs_per_call: envs per
+  evaluate), and the JSON counts the intention sequences run. env_overrides (name=value) set or
+  replace the sim settings the run trained with; the others stay. max_envs_per_call: envs per
   jitted call (0: 16 on the CPU, where larger batches deadlock, chunked_eval.py; all at once
   elsewhere; < 0: all at once everywhere)."""
   if not 0 <= trace_envs <= num_envs:
@@ -303,7 +304,7 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   if spec is None:
     raise FileNotFoundError("no %s in %s" % (experiment.SPEC_FILE, workdir))
   if env_overrides is not None:
-    spec = dataclasses.replace(spec, env_overrides=list(env_overrides))
+    spec = experiment.with_env_overrides(spec, list(env_overrides))
   want_frames = bool(gif_path)
   config, env, inputs = experiment.build(
       spec, with_cameras=experiment.needs_cameras(spec) or want_frames)

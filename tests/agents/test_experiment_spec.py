@@ -61,3 +61,20 @@ def test_push_specs_name_their_layout(tmp_path):
   back = experiment.read_spec(str(tmp_path))
   assert back.env_overrides == ["impratio=10", "push_layout=shared"]
   assert experiment.make_env(back, with_cameras=False).config.push_layout == "shared"
+
+
+def test_evaluation_overrides_replace_only_the_settings_they_name():
+  """evaluate.py --env_override sets or replaces named settings; an old push run keeps its
+  shared layout and a legacy run its solver iterations when only impratio is overridden."""
+  old_push = experiment.Spec.from_dict(dict(experiment.Spec(task="push").to_dict(),
+                                            env_overrides=["impratio=1"]))
+  assert old_push.env_overrides == ["impratio=1", "push_layout=shared"]
+  evaluated = experiment.with_env_overrides(old_push, ["impratio=10"])
+  assert evaluated.env_overrides == ["push_layout=shared", "impratio=10"]
+  assert experiment.with_env_overrides(old_push, ["push_layout = unsolved"]).env_overrides == [
+      "impratio=1", "push_layout = unsolved"]
+  legacy = experiment.Spec(task="lift", env_overrides=list(experiment.LEGACY_ENV_OVERRIDES))
+  assert env_lib.parse_overrides(experiment.with_env_overrides(legacy, ["impratio=10"])
+                                 .env_overrides) == {"impratio": 10.0, "solver_iterations": 5}
+  assert experiment.with_env_overrides(legacy, []).env_overrides == list(
+      experiment.LEGACY_ENV_OVERRIDES)
