@@ -9,6 +9,11 @@ minute, both `tf_XLAEigen` workers waiting in `BlockingCounter::Wait` under
 `CholeskyFactorization` (gdb, 2026-12-17), while 16 envs per call never did. So on the CPU the
 episodes run as several calls of at most `CPU_MAX_ENVS` envs, one after another, and the results
 are pooled; on the GPU the whole batch stays one call.
+
+Since 2026-12-19 importing `repmatters` also widens XLA's CPU intra-op pool to 8 workers on
+smaller machines (`repmatters.cpu_flags`), which lets such batches finish in any program (a
+64-env rollout, a 256-env benchmark); the calls stay bounded here too, for a pool set narrower
+by hand (NPROC) and for the results measured before.
 """
 
 import logging
