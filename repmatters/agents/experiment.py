@@ -14,6 +14,7 @@ from repmatters.agents.inputs import (AgentInputs, RepresentationNotReady, featu
                                       handcrafted_tasks, load_representation, make_inputs,
                                       sparse_main_task)
 from repmatters.agents.point_mass import PointMass
+from repmatters.overrides import split_assignment
 
 SPEC_FILE = "experiment.json"
 
@@ -59,16 +60,20 @@ class Spec:
 def _pin_push_layout(task: str, env_overrides: List[str], layout: str) -> List[str]:
   """env_overrides with push_layout=<layout> added for push when it names none."""
   overrides = list(env_overrides)
-  if task == "push" and not any(o.split("=", 1)[0].strip() == "push_layout" for o in overrides):
+  if task == "push" and not any(_setting_name(o) == "push_layout" for o in overrides):
     overrides.append("push_layout=" + layout)
   return overrides
+
+
+def _setting_name(env_override: str) -> str:
+  return split_assignment(env_override, "env override")[0]
 
 
 def with_env_overrides(spec: Spec, env_overrides: List[str]) -> Spec:
   """The spec with these sim settings (name=value) set or replaced; the settings it names no
   new value for (push's layout, a legacy run's solver iterations) stay as the run trained."""
-  given = {o.split("=", 1)[0].strip() for o in env_overrides}
-  kept = [o for o in spec.env_overrides if o.split("=", 1)[0].strip() not in given]
+  given = {_setting_name(o) for o in env_overrides}
+  kept = [o for o in spec.env_overrides if _setting_name(o) not in given]
   return dataclasses.replace(spec, env_overrides=kept + list(env_overrides))
 
 
