@@ -22,6 +22,7 @@ from repmatters import device_memory
 from repmatters.agents import experiment
 from repmatters.agents import population
 from repmatters.agents import train as train_lib
+from repmatters import quiet_logs
 
 _TASK = flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
 _NUM_ENVS = flags.DEFINE_integer("num_envs", 256, "parallel envs per member")
@@ -77,6 +78,7 @@ def measure(trainer, size: int, chunks: int) -> dict:
 
 
 def main(_):
+  quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   sizes = [int(s) for s in _SEEDS.value]
   if any(s < 1 for s in sizes):
     raise app.UsageError("--num_seeds values must be >= 1, got %s" % sizes)

@@ -15,6 +15,7 @@ from absl import app, flags
 from tqdm import tqdm
 
 from repmatters import data, representations
+from repmatters import quiet_logs
 
 _MODEL = flags.DEFINE_string("model", None, "representation name", required=True)
 _SIZE = flags.DEFINE_string("size", "full", "small | medium | full")
@@ -29,6 +30,7 @@ _SEED = flags.DEFINE_integer("seed", 0, "sampling seed")
 
 
 def main(_):
+  quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   name = representations.canonical_name(_MODEL.value)
   size = representations.size_name(_SIZE.value)
   rep, params = representations._load_model(name, _REP_DIR.value, size, _IMAGE_SIZE.value)  # pylint: disable=protected-access

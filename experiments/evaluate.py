@@ -18,6 +18,7 @@ import os
 from absl import app, flags
 
 from repmatters.agents import runner
+from repmatters import quiet_logs
 
 FLAGS = flags.FLAGS
 flags.DEFINE_string("workdir", None, "training workdir")
@@ -66,6 +67,7 @@ def plot_success_by_step(out, path: str) -> None:
 
 
 def main(argv):
+  quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   del argv
   out = runner.run_evaluation(FLAGS.workdir, num_envs=FLAGS.num_envs, all_tasks=FLAGS.all_tasks,
                               seed=FLAGS.seed, gif_path=FLAGS.gif or None,

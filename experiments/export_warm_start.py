@@ -17,6 +17,7 @@ import os
 from absl import app, flags
 
 from repmatters.agents import warm_start
+from repmatters import quiet_logs
 
 FLAGS = flags.FLAGS
 flags.DEFINE_string("workdir", None, "training workdir (its newest checkpoint)")
@@ -25,6 +26,7 @@ flags.mark_flag_as_required("workdir")
 
 
 def main(argv):
+  quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   del argv
   out = FLAGS.out or os.path.join(FLAGS.workdir, "warm_start.npz")
   if not out.endswith(".npz"):

@@ -20,6 +20,7 @@ import numpy as np
 from repmatters.agents import checkpoint as checkpoint_lib
 from repmatters.agents import runner
 from repmatters.agents import schedulers
+from repmatters import quiet_logs
 
 FLAGS = flags.FLAGS
 flags.DEFINE_string("workdir", None, "train_agent workdir", required=True)
@@ -71,6 +72,7 @@ def summarize(workdir: str, table: int = -1, top: int = 5):
 
 
 def main(argv):
+  quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   del argv
   if not os.path.isdir(FLAGS.workdir):
     raise app.UsageError("%s is not a directory" % FLAGS.workdir)

@@ -27,6 +27,7 @@ from absl import app, flags
 from repmatters.agents import experiment
 from repmatters.agents import runner
 from repmatters.agents import sharding
+from repmatters import quiet_logs
 
 FLAGS = flags.FLAGS
 flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
@@ -97,6 +98,7 @@ def workdirs_from_flags():
 
 
 def main(argv):
+  quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   del argv
   logging.getLogger().setLevel(logging.INFO)
   sharding.maybe_initialize_distributed()

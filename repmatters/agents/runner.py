@@ -182,6 +182,9 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                  started.get("source"), int(state.env_steps))
   else:
     state = trainer.init(batch_keys(keys))
+  _announce(specs[0], workdirs, trainer, getattr(env, "impl", "jax"),
+            env_steps=int(view(state.env_steps, 0)), total_env_steps=total_env_steps,
+            num_devices=num_devices)
   start_time = time.time()
   elapsed = lambda: wall_offset + time.time() - start_time
   env_steps = lambda: int(view(state.env_steps, 0))
@@ -211,6 +214,9 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                    for k in range(size)]
       chunk_s = time.time() - chunk_start
       chunks += 1
+      if chunks == 1:
+        logging.info("first chunk done in %.0f s (compile included): %d env steps", chunk_s,
+                     int(summaries[0]["env_steps"]))
       rates = [{"perf/env_steps_per_s": (m["env_steps"] - steps_before) / chunk_s,
                 "perf/updates_per_s": (m["num_updates"] - updates_before) / chunk_s}
                for m in summaries]
@@ -267,6 +273,35 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     return summaries[0]
   return {"members": {w: m for w, m in zip(workdirs, summaries)}, "wall_clock_s": elapsed(),
           "chunks_run": chunks, "env_steps": float(env_steps())}
+
+
+# Above this many env steps a CPU run gets a warning: the CPU runs a few hundred env steps per
+# second (340 with 64 envs on 2 cores, BUILD_NOTES session 20), so 1M steps take about an hour.
+CPU_WARN_ENV_STEPS = 1_000_000
+
+
+def _announce(spec, workdirs, trainer, physics: str, env_steps: int, total_env_steps: int,
+              num_devices: int) -> None:
+  """One log line of what this launch trains, where and from which step; a warning when a
+  long run is started on the CPU; a line before the first chunk, which compiles (minutes on a
+  CPU, with nothing else shown meanwhile)."""
+  backend = jax.default_backend()
+  aux = spec.aux_tasks if spec.aux_tasks != "handcrafted" else "handcrafted aux tasks"
+  logging.info(
+      "training %s from %s inputs (%s, %d tasks, scheduler %s) with %d envs%s on %d %s "
+      "device(s), %s physics: env steps %d -> %d; workdir %s", spec.task, spec.inputs, aux,
+      len(trainer.task_names), spec.scheduler, spec.num_envs,
+      " x %d seeds" % len(workdirs) if len(workdirs) > 1 else "", num_devices, backend,
+      physics, env_steps, total_env_steps, ", ".join(workdirs))
+  if backend == "cpu" and total_env_steps - env_steps > CPU_WARN_ENV_STEPS:
+    logging.warning(
+        "running on the CPU, which steps a few hundred envs per second (340 env steps/s with "
+        "64 envs on 2 cores, BUILD_NOTES session 20): %d env steps will take many hours. The "
+        "program is meant for a GPU; for a check on the CPU pass a small --total_env_steps "
+        "(and --num_envs)", total_env_steps - env_steps)
+  if env_steps < total_env_steps:
+    logging.info("compiling the training program, which the first chunk includes (minutes "
+                 "on a CPU)")
 
 
 def _task_row(results: Dict[str, Any], row: int) -> Dict[str, Any]:
