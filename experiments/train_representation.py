@@ -185,6 +185,9 @@ def main(argv):
              if rep.paired and _PAIR_EPISODES.value != "same" else {})
   if pair_kw and not _DATASET_DIR.value:
     raise app.UsageError("--pair_episodes=%s needs --dataset_dir" % _PAIR_EPISODES.value)
+  if not _DATASET_DIR.value:
+    print("no --dataset_dir: training on synthetic moving squares (a smoke run; "
+          "experiments/generate_dataset.py writes the basket dataset)")
   source = sources.make_source(_DATASET_DIR.value, image_size=_IMAGE_SIZE.value,
                                batch_size=batch_size * per_call, pairs=rep.paired,
                                seed=_SEED.value, camera=_CAMERA.value, split="train", **pair_kw)

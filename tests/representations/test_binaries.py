@@ -23,7 +23,7 @@ def test_train_resume_and_evaluate(tmp_path):
             "--image_size=32", "--batch_size=4", "--log_every=2", "--figure_every=3",
             "--checkpoint_every=3", "--selection_samples=64"]
   out = run("train_representation.py", "--steps=4", *common)
-  assert "step 4" in out
+  assert "step 4" in out and "no --dataset_dir: training on synthetic moving squares" in out
   ckpts = os.path.join(workdir, "checkpoints")
   assert sorted(int(s) for s in os.listdir(ckpts) if s.isdigit()) == [3, 4]
   assert os.path.exists(os.path.join(workdir, "figures", "step_00000003.png"))
