@@ -29,7 +29,6 @@ from absl import logging
 from repmatters.representations import evaluation
 from repmatters.representations import sources
 from repmatters.representations import train
-from repmatters import quiet_logs
 
 _WORKDIR = flags.DEFINE_string("workdir", None, "Training workdir.", required=True)
 _SIZE = flags.DEFINE_enum("size", None, ["small", "medium", "full"], "Size (default: trained).")
@@ -49,7 +48,6 @@ _KEYPOINT_IMAGE_SIZE = flags.DEFINE_integer("keypoint_image_size", 0,
 
 
 def main(argv):
-  quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   del argv
   logging.set_verbosity(logging.WARNING)
   rep, params = train.load_representation(_WORKDIR.value, _SIZE.value)

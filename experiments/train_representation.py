@@ -35,7 +35,6 @@ from repmatters.representations import figures
 from repmatters.representations import metrics
 from repmatters.representations import sources
 from repmatters.representations import train
-from repmatters import quiet_logs
 
 _MODEL = flags.DEFINE_string("model", "beta_vae_entangled", "Representation name.")
 _SIZE = flags.DEFINE_enum("size", "full", ["small", "medium", "full"], "Embedding size.")
@@ -165,7 +164,6 @@ class PeriodicEvaluation:
 
 
 def main(argv):
-  quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   del argv
   logging.set_verbosity(logging.WARNING)  # orbax logs every save at INFO
   name = representations.canonical_name(_MODEL.value)
