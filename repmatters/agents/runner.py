@@ -182,12 +182,11 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                  started.get("source"), int(state.env_steps))
   else:
     state = trainer.init(batch_keys(keys))
-  _announce(specs[0], workdirs, trainer, getattr(env, "impl", "jax"),
-            env_steps=int(view(state.env_steps, 0)), total_env_steps=total_env_steps,
-            num_devices=num_devices)
+  env_steps = lambda: int(view(state.env_steps, 0))
+  _announce(specs[0], workdirs, trainer, getattr(env, "impl", "jax"), env_steps=env_steps(),
+            total_env_steps=total_env_steps, num_devices=num_devices)
   start_time = time.time()
   elapsed = lambda: wall_offset + time.time() - start_time
-  env_steps = lambda: int(view(state.env_steps, 0))
 
   logs = [TrainLogger(w, trainer.task_names) for w in workdirs]
   bar = None
