@@ -12,11 +12,8 @@ import numpy as np
 import pytest
 
 from repmatters.agents import train as train_lib
+from repmatters import sim
 from repmatters.agents.config import Config
-
-sim = pytest.importorskip("repmatters.sim")
-if not hasattr(sim, "make_env"):
-  pytest.skip("repmatters.sim.make_env not available yet", allow_module_level=True)
 
 TINY = Config(policy_torso_size=16, policy_head_size=16, critic_torso_size=16,
               critic_head_size=16, num_envs=2, unroll_length=2, updates_per_iteration=1,
