@@ -1,10 +1,8 @@
 """Batch sources for training and evaluation: the dataset, or the synthetic squares.
 
-The dataset side (repmatters.data, rendered on demand from stored simulator
-states) is reached through one hook, `repmatters.data.representation_source(
-dataset_dir, camera=, image_size=, batch_size=, pairs=, seed=, split=)`, which
-must return an `interface.BatchSource` (see there for the keys). Without a
-dataset directory the synthetic moving-squares source is used.
+The dataset side is `repmatters.data.representation_source` (frames rendered on
+demand from stored simulator states), an `interface.BatchSource` (see there for
+the keys). Without a dataset directory the synthetic moving-squares source is used.
 """
 
 from typing import Optional
@@ -25,14 +23,9 @@ def make_source(dataset_dir: Optional[str], *, image_size: int, batch_size: int,
     offset = {"train": 0, "eval": 1_000_003, "test": 2_000_003}.get(split, 3_000_017)
     return synthetic.MovingSquares(image_size=image_size, batch_size=batch_size, pairs=pairs,
                                    seed=seed + offset)
-  try:
-    from repmatters import data  # pylint: disable=g-import-not-at-top
-  except ImportError as e:
-    raise ImportError("--dataset_dir needs the repmatters.data package") from e
-  hook = getattr(data, "representation_source", None)
-  if hook is None:
-    raise NotImplementedError(
-        "repmatters.data has no representation_source(dataset_dir, camera=, image_size=, "
-        "batch_size=, pairs=, seed=, split=) returning a representations.BatchSource")
-  return hook(dataset_dir, camera=camera, image_size=image_size, batch_size=batch_size,
-              pairs=pairs, seed=seed, split=split, **kwargs)
+  # Imported here: repmatters.data imports the simulator and renderer, which a
+  # synthetic-source run never needs.
+  from repmatters import data  # pylint: disable=g-import-not-at-top
+  return data.representation_source(dataset_dir, camera=camera, image_size=image_size,
+                                    batch_size=batch_size, pairs=pairs, seed=seed, split=split,
+                                    **kwargs)
