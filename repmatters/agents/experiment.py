@@ -132,11 +132,7 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
     if spec.episode_length:
       kwargs["episode_length"] = spec.episode_length
     return PointMass(**kwargs)
-  try:
-    from repmatters import sim  # pylint: disable=g-import-not-at-top
-    make = sim.make_env
-  except (ImportError, AttributeError) as e:
-    raise RuntimeError("repmatters.sim.make_env is not available yet (%s)" % e) from e
+  from repmatters import sim  # pylint: disable=g-import-not-at-top
   kwargs = {"impl": impl}
   kwargs.update(sim.env.parse_overrides(spec.env_overrides))
   if with_cameras:
@@ -144,7 +140,7 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
     kwargs["image_size"] = spec.image_size
   if spec.episode_length:
     kwargs["episode_length"] = spec.episode_length
-  return make(spec.task, **kwargs)
+  return sim.make_env(spec.task, **kwargs)
 
 
 def make_config(spec: Spec) -> Config:
@@ -182,7 +178,8 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
     if z_min is None or z_max is None:
       raise RepresentationNotReady(
           "representation %r has no z_min / z_max (per-dimension range over the dataset), which "
-          "the feature-control auxiliary tasks need" % spec.aux_tasks)
+          "the feature-control auxiliary tasks need: run experiments/embedding_range.py on its "
+          "directory first" % spec.aux_tasks)
     tasks = feature_control_tasks(env, task_embed, z_min, z_max)
     constant = [i for i in range(len(z_min)) if float(z_max[i]) - float(z_min[i]) <= 0]
     if constant:

@@ -23,7 +23,7 @@ EmbedFn = Callable[[Observation], jax.Array]  # one env observation -> f32[D]
 
 
 class RepresentationNotReady(RuntimeError):
-  """Raised when a representation is asked for but repmatters.representations cannot give it."""
+  """Raised when a representation lacks what the agent asks of it (its embedding range)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,24 +122,13 @@ def load_representation(name: str, directory: str, size: Optional[int] = None,
                         camera: int = 0) -> Tuple[EmbedFn, Any]:
   """A frozen representation as embed(obs) -> z, plus the loaded model object.
 
-  Contract expected from `repmatters.representations` (issue 5):
-  `rep, params = representations.load(name, directory, size=size)` with
+  `rep, params = representations.load(name, directory, size=size)` (a trained checkpoint
+  under `directory`, or the untrained colour segmentation / random projection), with
   `rep.encode(params, images u8[B, H, W, 3]) -> f32[B, D]`. The embedding is computed on camera
   `camera` of obs['images'] (u8[C, H, W, 3]).
   """
-  try:
-    from repmatters import representations  # pylint: disable=g-import-not-at-top
-  except ImportError as e:
-    raise RepresentationNotReady(
-        "repmatters.representations cannot be imported (%s); representation inputs need it" %
-        e) from e
-  loader = getattr(representations, "load", None)
-  if loader is None:
-    raise RepresentationNotReady(
-        "repmatters.representations has no `load(name, directory, size=...) -> (rep, params)` "
-        "yet (with rep.encode(params, u8[B, H, W, 3]) -> f32[B, D]); representation inputs and "
-        "auxiliary tasks wait for it")
-  rep, params = loader(name, directory, size=size)
+  from repmatters import representations  # pylint: disable=g-import-not-at-top
+  rep, params = representations.load(name, directory, size=size)
 
   def embed(obs):
     if "images" not in obs:

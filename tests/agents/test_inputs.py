@@ -66,15 +66,19 @@ def test_feature_control_rewards_by_hand():
   assert abstract.replay.data["rewards"].shape[-1] == 5
 
 
-def test_representation_names_give_a_clear_error_until_the_package_is_ready(tmp_path):
+def test_representation_inputs_without_a_checkpoint_say_what_is_missing(tmp_path):
   spec = experiment.Spec(task="point_mass", inputs="monet", representation_dir=str(tmp_path))
-  # An empty directory has nothing to load, whether or not the package has landed yet.
-  with pytest.raises((RepresentationNotReady, OSError, ValueError)) as error:
+  with pytest.raises(FileNotFoundError, match="no checkpoint under"):
     experiment.build(spec)
-  if isinstance(error.value, RepresentationNotReady):
-    assert "repmatters.representations" in str(error.value)
   with pytest.raises(ValueError, match="representation_dir"):
     experiment.build(experiment.Spec(task="point_mass", inputs="monet"))
+
+
+def test_generated_tasks_without_an_embedding_range_name_the_binary_that_writes_it(tmp_path):
+  spec = experiment.Spec(task="point_mass", aux_tasks="random_projection",
+                         representation_dir=str(tmp_path))
+  with pytest.raises(RepresentationNotReady, match="embedding_range.py"):
+    experiment.build(spec)
 
 
 def test_aux_tasks_none_keeps_only_the_sparse_main_task():
