@@ -70,10 +70,6 @@ def _select_head(x: jax.Array, index: jax.Array) -> jax.Array:
   return jnp.take_along_axis(x, index[:, None, None], axis=1)[:, 0]
 
 
-def _mean_or_zero(values: jax.Array, count: jax.Array) -> jax.Array:
-  return values / jnp.maximum(count, 1.0)
-
-
 @dataclasses.dataclass(frozen=True)
 class Trainer:
   """The training program for one env; `init`, `chunk` and `evaluate` are jitted."""

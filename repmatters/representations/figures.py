@@ -11,7 +11,7 @@ Keypoints are drawn as coloured dots, one colour per keypoint index.
 
 import colorsys
 import os
-from typing import Dict, List, Mapping, Optional
+from typing import List, Mapping, Optional
 
 import numpy as np
 from PIL import Image, ImageDraw

@@ -1,7 +1,7 @@
 """The Sawyer lift / stack / push basket env (MuJoCo Playground style, pure and vmappable)."""
 
 import functools
-from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import jax
 import jax.numpy as jnp
@@ -72,13 +72,6 @@ def resolve_impl(impl: str) -> str:
   except Exception:  # pylint: disable=broad-except
     return "jax"
   return "warp" if jax.default_backend() == "gpu" else "jax"
-
-
-def _quat_mul(a, b):
-  w1, x1, y1, z1 = a
-  w2, x2, y2, z2 = b
-  return jnp.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                    w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
 
 
 def _mat_to_quat(r: jax.Array) -> jax.Array:

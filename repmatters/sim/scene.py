@@ -20,7 +20,6 @@ pairs collide; nothing else. The wall planes are infinite, so the gripper does n
 """
 
 import functools
-from typing import Dict, Tuple
 
 import mujoco
 import numpy as np

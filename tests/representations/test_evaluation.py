@@ -2,7 +2,6 @@
 distances to the projected centres (the bar) and to the centroids of the visible pixels."""
 
 import jax
-import numpy as np
 
 from repmatters import representations
 from repmatters.representations import evaluation, synthetic, train

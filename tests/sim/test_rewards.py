@@ -1,7 +1,6 @@
 """The paper's reward functions against hand-computed values."""
 
 import numpy as np
-import pytest
 
 import jax.numpy as jnp
 
