@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+from tests.experiments._load import load
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TINY = ["--task=point_mass", "--num_envs=8", "--scheduler=sacq_improved", "--progress=false",
         "--override=policy_torso_size=16", "--override=policy_head_size=16",
@@ -65,7 +67,9 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
   assert chunk_rows[0]["eval/success"] == ""
   assert all(0.0 <= float(r["eval/success"]) <= 1.0 for r in chunk_rows[1:])
   assert all(0.0 <= float(r["eval/scheduled_success"]) <= 1.0 for r in chunk_rows[1:])
-  summary = json.loads(out)
+  # Read as run_sweep reads it: the last JSON block (mujoco 4.0.1's mjx prints "Failed to import
+  # warp" to stdout where warp-lang is missing).
+  summary = load("run_sweep").last_summary(out)
   assert summary["env_steps"] == 3 * steps_per_chunk
   assert summary["num_updates"] > 0
 

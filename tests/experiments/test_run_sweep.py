@@ -205,3 +205,12 @@ def test_a_registered_representation_joins_the_studies(tmp_path, monkeypatch):
       run_sweep.sweeps.resolve("aux_tasks", ["no_such_model"])
   finally:
     registry.remove("linear_autoencoder")
+
+
+def test_last_summary_skips_what_libraries_print_before_it():
+  stdout = ("Failed to import warp: No module named 'warp'\n"
+            + json.dumps({"first": 1}, indent=1) + "\nlog line\n"
+            + json.dumps({"env_steps": 512, "nested": {"a": 1}}, indent=1) + "\n")
+  assert run_sweep.last_summary(stdout) == {"env_steps": 512, "nested": {"a": 1}}
+  assert run_sweep.last_summary(json.dumps({"env_steps": 1})) == {"env_steps": 1}
+  assert run_sweep.last_summary("no summary, the run failed\n") is None
