@@ -1,18 +1,15 @@
 """The training program against the real repmatters.sim domains.
 
-Tracing (jax.eval_shape) checks the whole jitted program against the real env interface
-without compiling MJX on the CPU; a short real run is opt-in (REPMATTERS_SLOW_TESTS=1), as
-compiling the MJX step on a 2-core CPU takes minutes.
+Tracing (jax.eval_shape) checks the whole jitted program against the real env interface; a
+short real run under JAX physics (the path of a device call without MuJoCo Warp) compiles and
+runs it (about 80 s on a 2-core CPU, 2026-12-20).
 """
-
-import os
 
 import jax
 import numpy as np
-import pytest
 
-from repmatters.agents import train as train_lib
 from repmatters import sim
+from repmatters.agents import train as train_lib
 from repmatters.agents.config import Config
 
 TINY = Config(policy_torso_size=16, policy_head_size=16, critic_torso_size=16,
@@ -36,10 +33,8 @@ def test_lift_program_traces_with_the_real_env():
   assert metrics["return_sum"].shape == (1, len(env.task_names))
 
 
-@pytest.mark.skipif(os.environ.get("REPMATTERS_SLOW_TESTS") != "1",
-                    reason="compiles MJX on CPU (minutes); set REPMATTERS_SLOW_TESTS=1")
-def test_lift_runs_a_few_iterations():
-  env = sim.make_env("lift")
+def test_lift_runs_a_few_iterations_under_jax_physics():
+  env = sim.make_env("lift", impl="jax")
   trainer = train_lib.make_train(TINY.replace(iterations_per_chunk=10), env)
   state = trainer.init(jax.random.PRNGKey(0))
   state, metrics = trainer.chunk(state)
