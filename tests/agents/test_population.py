@@ -118,21 +118,23 @@ def test_run_training_population_logs_checkpoints_and_resumes_per_member(tmp_pat
   workdirs = [str(tmp_path / ("seed_%d" % s)) for s in (5, 6)]
   chunk_steps = 4 * 4 * 3
   out = runner.run_training(spec, workdirs, total_env_steps=2 * chunk_steps,
-                            stop_after_s=1e-3, progress=False, eval_every_chunks=1)
+                            stop_after_s=1e-3, progress=False)
   assert set(out["members"]) == set(workdirs) and out["env_steps"] == chunk_steps
   for k, w in enumerate(workdirs):
     assert experiment.read_spec(w).seed == 5 + k   # each member's own spec, as a single run's
     assert os.listdir(os.path.join(w, "checkpoints")) == [str(chunk_steps)]
     rows = _rows(os.path.join(w, "chunks.csv"))
     assert [int(r["env_steps"]) for r in rows] == [chunk_steps]
-    assert 0.0 <= float(rows[0]["eval/success"]) <= 1.0
-    assert 0.0 <= float(rows[0]["eval/scheduled_success"]) <= 1.0
-  # Resume both to the end; then member 1's workdir resumes on its own as a single run.
-  out = runner.run_training(spec, workdirs, total_env_steps=2 * chunk_steps, progress=False)
+  # Resume both to the end, evaluating each member; then member 1's workdir resumes on its own
+  # as a single run.
+  out = runner.run_training(spec, workdirs, total_env_steps=2 * chunk_steps, progress=False,
+                            eval_every_chunks=1)
   assert out["env_steps"] == 2 * chunk_steps and out["chunks_run"] == 1
   for w in workdirs:
-    assert [int(r["env_steps"]) for r in _rows(os.path.join(w, "chunks.csv"))] == [
-        chunk_steps, 2 * chunk_steps]
+    rows = _rows(os.path.join(w, "chunks.csv"))
+    assert [int(r["env_steps"]) for r in rows] == [chunk_steps, 2 * chunk_steps]
+    assert 0.0 <= float(rows[1]["eval/success"]) <= 1.0
+    assert 0.0 <= float(rows[1]["eval/scheduled_success"]) <= 1.0
   # (A resume may pick another physics backend: it is not part of the workdir's spec.)
   single_spec = experiment.Spec(task="point_mass", num_envs=4, seed=6, episode_length=8,
                                 overrides=OVERRIDES, physics="jax")

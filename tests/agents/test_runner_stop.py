@@ -1,0 +1,53 @@
+"""run_training with --stop_after_s: a due evaluation never costs the chunk before it."""
+
+import csv
+import os
+
+from repmatters.agents import experiment
+from repmatters.agents import runner
+from repmatters.agents.checkpoint import Checkpointer
+
+OVERRIDES = ["policy_torso_size=16", "policy_head_size=16", "critic_torso_size=16",
+             "critic_head_size=16", "batch_size=8", "num_samples=4", "unroll_length=4",
+             "iterations_per_chunk=4", "updates_per_iteration=2", "min_replay_steps=32",
+             "replay_capacity=256", "switch_every=4", "eval_envs=4"]
+SPEC = experiment.Spec(task="point_mass", num_envs=8, scheduler="sacq_improved", episode_length=8,
+                       overrides=OVERRIDES)
+PER_CHUNK = 8 * 4 * 4
+
+
+def _steps(workdir):
+  c = Checkpointer(os.path.join(workdir, runner.CHECKPOINT_DIR), max_to_keep=10)
+  try:
+    return sorted(c.manager.all_steps())
+  finally:
+    c.close()
+
+
+def _chunk_rows(workdir):
+  with open(os.path.join(workdir, "chunks.csv")) as f:
+    return list(csv.DictReader(f))
+
+
+def test_a_stopping_run_saves_before_each_evaluation(tmp_path):
+  workdir = str(tmp_path / "run")
+  out = runner.run_training(SPEC, workdir, 3 * PER_CHUNK, checkpoint_every_s=1e9,
+                            stop_after_s=1e9, eval_every_chunks=2, progress=False)
+  assert out["env_steps"] == 3 * PER_CHUNK
+  # Chunk 2 saved before its evaluation, chunk 3 at the end; without a stop time only the end.
+  assert _steps(workdir) == [2 * PER_CHUNK, 3 * PER_CHUNK]
+  rows = _chunk_rows(workdir)
+  assert [r["eval/success"] != "" for r in rows] == [False, True, False]
+  plain = str(tmp_path / "plain")
+  runner.run_training(SPEC, plain, 3 * PER_CHUNK, checkpoint_every_s=1e9, eval_every_chunks=2,
+                      progress=False)
+  assert _steps(plain) == [3 * PER_CHUNK]
+
+
+def test_a_run_past_its_stop_skips_the_due_evaluation_and_stops(tmp_path):
+  workdir = str(tmp_path / "run")
+  out = runner.run_training(SPEC, workdir, 3 * PER_CHUNK, stop_after_s=0.001,
+                            eval_every_chunks=1, progress=False)
+  assert out["chunks_run"] == 1 and out["env_steps"] == PER_CHUNK
+  assert _steps(workdir) == [PER_CHUNK]
+  assert _chunk_rows(workdir)[0]["eval/success"] == ""
