@@ -196,8 +196,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                unit="step", unit_scale=True, dynamic_ncols=True,
                desc="%d seeds" % size if size > 1 else None)
   last_save = time.time()
-  saved_at = 0.0  # time of this process's last save: a chunk saved before its evaluation
-  #                 is not saved again after it
+  past_stop = lambda: bool(stop_after_s) and time.time() - start_time > stop_after_s
   summaries: List[Dict[str, Any]] = [{"env_steps": float(env_steps())} for _ in workdirs]
   chunks = 0
 
@@ -221,15 +220,15 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
       rates = [{"perf/env_steps_per_s": (m["env_steps"] - steps_before) / chunk_s,
                 "perf/updates_per_s": (m["num_updates"] - updates_before) / chunk_s}
                for m in summaries]
-      out_of_time = bool(stop_after_s) and time.time() - start_time > stop_after_s
+      saved = False
       eval_due = bool(eval_every_chunks) and chunks % eval_every_chunks == 0
       if eval_due and stop_after_s:
         # A run that must stop keeps this chunk whatever the evaluation costs (the first one
         # compiles its programs), and one already past its stop skips the evaluation
         # (evaluate.py evaluates the checkpoint).
         save()
-        last_save = saved_at = time.time()
-        eval_due = not out_of_time
+        last_save, saved = time.time(), True
+        eval_due = not past_stop()
       if eval_due:
         eval_keys = batch_keys([jax.random.fold_in(key, chunks) for key in keys])
         main = (trainer.inputs.main_task,)
@@ -259,11 +258,10 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
           postfix["success"] = "/".join("%.2f" % m.get("success", 0.0) for m in summaries)
         bar.set_postfix(postfix)
       done = env_steps() >= total_env_steps
-      out_of_time = bool(stop_after_s) and time.time() - start_time > stop_after_s
-      if saved_at < chunk_start and (done or out_of_time
-                                     or time.time() - last_save > checkpoint_every_s):
+      out_of_time = past_stop()
+      if not saved and (done or out_of_time or time.time() - last_save > checkpoint_every_s):
         save()
-        last_save = saved_at = time.time()
+        last_save = time.time()
       if out_of_time:
         logging.info("stopping after %.0f s at %d env steps (resume to continue)",
                      time.time() - start_time, env_steps())

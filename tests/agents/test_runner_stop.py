@@ -5,23 +5,15 @@ import os
 
 from repmatters.agents import experiment
 from repmatters.agents import runner
-from repmatters.agents.checkpoint import Checkpointer
+from tests.agents.test_warm_start import SPEC_OVERRIDES
 
-OVERRIDES = ["policy_torso_size=16", "policy_head_size=16", "critic_torso_size=16",
-             "critic_head_size=16", "batch_size=8", "num_samples=4", "unroll_length=4",
-             "iterations_per_chunk=4", "updates_per_iteration=2", "min_replay_steps=32",
-             "replay_capacity=256", "switch_every=4", "eval_envs=4"]
 SPEC = experiment.Spec(task="point_mass", num_envs=8, scheduler="sacq_improved", episode_length=8,
-                       overrides=OVERRIDES)
+                       overrides=SPEC_OVERRIDES + ["eval_envs=4"])
 PER_CHUNK = 8 * 4 * 4
 
 
 def _steps(workdir):
-  c = Checkpointer(os.path.join(workdir, runner.CHECKPOINT_DIR), max_to_keep=10)
-  try:
-    return sorted(c.manager.all_steps())
-  finally:
-    c.close()
+  return sorted(int(c) for c in os.listdir(os.path.join(workdir, runner.CHECKPOINT_DIR)))
 
 
 def _chunk_rows(workdir):
