@@ -2,6 +2,9 @@
 
 from typing import Any, Tuple
 
+_TRUE = ("1", "true", "yes", "on")
+_FALSE = ("0", "false", "no", "off")
+
 
 def split_assignment(assignment: str, kind: str = "override") -> Tuple[str, str]:
   """'name=value' -> (name stripped, value text as given)."""
@@ -11,17 +14,36 @@ def split_assignment(assignment: str, kind: str = "override") -> Tuple[str, str]
   return name.strip(), text
 
 
-def typed_like(current: Any, text: str) -> Any:
-  """`text` converted to the type of the field's current value: bool (1 / true / yes / on),
-  int, float, tuple of ints (colon-separated) or str; TypeError for any other type."""
-  if isinstance(current, bool):
-    return text.strip().lower() in ("1", "true", "yes", "on")
-  if isinstance(current, int):
-    return int(float(text))
-  if isinstance(current, float):
-    return float(text)
-  if isinstance(current, tuple):
-    return tuple(int(v) for v in text.split(":") if v)
+def _integer(text: str) -> int:
+  value = float(text)  # '1e6' is a million; '2.5' is no integer
+  if not value.is_integer():
+    raise ValueError("%r is not an integer" % text)
+  return int(value)
+
+
+def typed_like(current: Any, text: str, name: str = "") -> Any:
+  """`text` converted to the type of the field's current value: bool (1 / true / yes / on or
+  0 / false / no / off), int, float, tuple of ints (colon-separated) or str. ValueError, naming
+  `name`, for text that is not such a value; TypeError for a field of any other type."""
+  field = "%s: " % name if name else ""
+  try:
+    if isinstance(current, bool):
+      word = text.strip().lower()
+      if word not in _TRUE + _FALSE:
+        raise ValueError("%r is not a boolean (%s or %s)" % (text, "/".join(_TRUE),
+                                                             "/".join(_FALSE)))
+      return word in _TRUE
+    if isinstance(current, int):
+      return _integer(text)
+    if isinstance(current, float):
+      return float(text)
+    if isinstance(current, tuple):
+      return tuple(_integer(v) for v in text.split(":") if v)
+  except ValueError as e:
+    hint = " (one name=value per override)" if "," in text and "=" in text else ""
+    raise ValueError("%scannot read %r as %s (%s)%s"
+                     % (field, text, type(current).__name__, e, hint)) from None
   if isinstance(current, str):
     return text
-  raise TypeError("a %s field cannot be set from the command line" % type(current).__name__)
+  raise TypeError("%sa %s field cannot be set from the command line"
+                  % (field, type(current).__name__))

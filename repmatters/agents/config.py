@@ -96,4 +96,4 @@ def parse_override(config: Config, assignment: str) -> Config:
   name, text = overrides.split_assignment(assignment)
   if not hasattr(config, name):
     raise ValueError("unknown config field %r" % name)
-  return config.replace(**{name: overrides.typed_like(getattr(config, name), text)})
+  return config.replace(**{name: overrides.typed_like(getattr(config, name), text, name)})

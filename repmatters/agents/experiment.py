@@ -121,6 +121,16 @@ def physics_impl(spec: Spec) -> str:
   return spec.physics
 
 
+def check(spec: Spec) -> None:
+  """Raises ValueError for a spec whose backend, config overrides or env overrides are bad,
+  before a workdir records it."""
+  physics_impl(spec)
+  make_config(spec)
+  if spec.task != "point_mass":
+    from repmatters import sim  # pylint: disable=g-import-not-at-top
+    sim.env.parse_overrides(spec.env_overrides)
+
+
 def make_env(spec: Spec, with_cameras: Optional[bool] = None):
   """The single env of the spec ('point_mass' or a repmatters.sim domain)."""
   impl = physics_impl(spec)

@@ -117,21 +117,27 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     raise FileNotFoundError("no warm start file %s" % warm_start)
   if len(set(workdirs)) != size:
     raise ValueError("a population's workdirs must differ, got %s" % workdirs)
-  experiment.physics_impl(spec)  # a bad backend fails before anything is written
+  experiment.check(spec)  # a bad backend or override fails before anything is written
   specs = [dataclasses.replace(spec, seed=spec.seed + k) for k in range(size)]
+  checkpointers = [Checkpointer(os.path.join(w, CHECKPOINT_DIR), save_replay=save_replay)
+                   for w in workdirs]
+  have = [c.latest_step() is not None for c in checkpointers]
   for k, w in enumerate(workdirs):
-    os.makedirs(w, exist_ok=True)
     stored = experiment.read_spec(w)
     if stored is not None:  # the physics backend is this launch's choice, not the workdir's
       stored = dataclasses.replace(stored, physics=spec.physics)
     if stored is not None and stored.to_dict() != specs[k].to_dict():
-      if size > 1:
+      if not have[k]:  # nothing to resume: this launch's spec replaces the recorded one
+        logging.warning("workdir %s has no checkpoint: starting with %s (replacing %s)",
+                        w, specs[k].to_dict(), stored.to_dict())
+      elif size > 1:
         raise ValueError("workdir %s was started with %s, not %s: a population's members "
                          "share one spec but for the seed" % (w, stored.to_dict(),
                                                               specs[k].to_dict()))
-      logging.warning("workdir %s was started with %s; resuming with that spec (ignoring %s)",
-                      w, stored.to_dict(), specs[k].to_dict())
-      specs[k] = stored
+      else:
+        logging.warning("workdir %s was started with %s; resuming with that spec (ignoring %s)",
+                        w, stored.to_dict(), specs[k].to_dict())
+        specs[k] = stored
     experiment.write_spec(w, specs[k])
   config, env, inputs = experiment.build(specs[0])
   if size > 1:
@@ -147,13 +153,10 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     num_devices = sharding.resolve_num_devices(num_devices)
     trainer = single = sharding.make_sharded_train(config, env, inputs, num_devices)
     view = view_state = lambda tree, k: tree
-  checkpointers = [Checkpointer(os.path.join(w, CHECKPOINT_DIR), save_replay=save_replay)
-                   for w in workdirs]
   keys = [jax.random.PRNGKey(s.seed) for s in specs]
   batch_keys = (lambda ks: ks[0]) if size == 1 else jnp.stack
 
   wall_offset = 0.0
-  have = [c.latest_step() is not None for c in checkpointers]
   if any(have):
     if not all(have):
       raise ValueError("workdirs %s have checkpoints but %s have none: a population resumes "

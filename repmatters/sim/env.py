@@ -350,9 +350,9 @@ def parse_overrides(assignments: Sequence[str]) -> Dict[str, Any]:
       raise ValueError("unknown env config key %r: choose from %s"
                        % (name, ", ".join(sorted(defaults.keys()))))
     try:
-      out[name] = overrides.typed_like(defaults[name], text.strip())
+      out[name] = overrides.typed_like(defaults[name], text.strip(), "env config key %r" % name)
     except TypeError as e:
-      raise ValueError("env config key %r: %s" % (name, e)) from e
+      raise ValueError(str(e)) from e
   return out
 
 

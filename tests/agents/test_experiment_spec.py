@@ -42,6 +42,8 @@ def test_parse_env_overrides_types_and_errors():
     env_lib.parse_overrides(["impratoi=2"])
   with pytest.raises(ValueError, match="name=value"):
     env_lib.parse_overrides(["impratio"])
+  with pytest.raises(ValueError, match="^env config key 'solver_iterations': cannot read '2.5'"):
+    env_lib.parse_overrides(["solver_iterations=2.5"])
   with pytest.raises(ValueError, match="point_mass"):
     experiment.make_env(experiment.Spec(task="point_mass", env_overrides=["impratio=2"]))
 
