@@ -82,8 +82,8 @@ run_stage() {
         local warm=""
         [ -n "${WARM_START_DIR:-}" ] && [ -f "$WARM_START_DIR/agent_$task.npz" ] \
           && warm="--warm_start=$WARM_START_DIR/agent_$task.npz" && echo "agent_$task: $warm"
-        # The margin over AGENT_S covers imports, MuJoCo Warp's kernel compile on a fresh machine
-        # and the jit (a 150 s margin killed a 360 s run before its final save, H200, session 4).
+        # --stop_after_s counts from the run's launch (build and compile included, since session
+        # 24); the margin over AGENT_S covers the imports, the last chunk and the final save.
         XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${AGENT_S:-300} + 300 )) \
           python3 experiments/train_agent.py --task=$task --inputs=state --num_envs=${AGENT_ENVS:-256} \
           --total_env_steps=1000000000 --workdir="$RUNS/agent_$task" --stop_after_s=${AGENT_S:-300} \

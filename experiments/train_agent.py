@@ -51,7 +51,8 @@ flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
 flags.DEFINE_multi_string("env_override", [], "sim config overrides, name=value (e.g. "
                           "impratio=1: repmatters.sim.env.default_config)")
 flags.DEFINE_float("checkpoint_every_s", 300.0, "seconds between checkpoints")
-flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many seconds (0: never); "
+flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many seconds from launch "
+                   "(build and compile included; 0: never); "
                    "with it set, a due in-training evaluation checkpoints first and is skipped "
                    "once the run is past its stop")
 flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every N chunks (0: off)")

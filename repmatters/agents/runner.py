@@ -101,12 +101,16 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   warm_start: a warm_start.py file (.npz) to start from when the workdir has no checkpoint
   yet (a workdir that has one resumes from it and ignores this); one workdir only.
 
+  stop_after_s: seconds from this call (the env's build, the restore and the first chunk's
+  compile included) after which the run checkpoints and stops at the end of a chunk.
+
   num_devices: devices to shard over (None or 0: all); 1 is the plain single-device program.
   With a list of P > 1 workdirs, seeds spec.seed .. spec.seed + P - 1 train as one population
   program (population.py, on one device) and member k logs and checkpoints in workdir k as a
   single run of its seed would, so evaluate.py, the plots and resume read each on its own; the
   summary then lists every member's under 'members'.
   """
+  launched = time.time()  # the stop clock: a cold machine's build and compile count too
   workdirs = [workdir] if isinstance(workdir, str) else list(workdir)
   size = len(workdirs)
   if size == 0:
@@ -199,7 +203,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                unit="step", unit_scale=True, dynamic_ncols=True,
                desc="%d seeds" % size if size > 1 else None)
   last_save = time.time()
-  past_stop = lambda: bool(stop_after_s) and time.time() - start_time > stop_after_s
+  past_stop = lambda: bool(stop_after_s) and time.time() - launched > stop_after_s
   summaries: List[Dict[str, Any]] = [{"env_steps": float(env_steps())} for _ in workdirs]
   chunks = 0
 
@@ -267,7 +271,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
         last_save = time.time()
       if out_of_time:
         logging.info("stopping after %.0f s at %d env steps (resume to continue)",
-                     time.time() - start_time, env_steps())
+                     time.time() - launched, env_steps())
         break
     if chunks == 0 and checkpointers[0].latest_step() is None:
       save()

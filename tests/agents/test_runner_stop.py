@@ -2,6 +2,8 @@
 
 import csv
 import os
+import time
+import types
 
 from repmatters.agents import experiment
 from repmatters.agents import runner
@@ -43,3 +45,20 @@ def test_a_run_past_its_stop_skips_the_due_evaluation_and_stops(tmp_path):
   assert out["chunks_run"] == 1 and out["env_steps"] == PER_CHUNK
   assert _steps(workdir) == [PER_CHUNK]
   assert _chunk_rows(workdir)[0]["eval/success"] == ""
+
+
+def test_the_stop_clock_counts_from_launch(tmp_path, monkeypatch):
+  # A cold machine spends minutes building the env before the first chunk: those count. The
+  # build here takes 100 s on a shifted clock, past a 50 s stop, so one chunk runs, not three.
+  shift = [0.0]
+  monkeypatch.setattr(runner, "time", types.SimpleNamespace(time=lambda: time.time() + shift[0]))
+  build = experiment.build
+
+  def slow_build(*args, **kwargs):
+    shift[0] += 100.0
+    return build(*args, **kwargs)
+
+  monkeypatch.setattr(experiment, "build", slow_build)
+  out = runner.run_training(SPEC, str(tmp_path / "run"), 3 * PER_CHUNK, stop_after_s=50.0,
+                            progress=False)
+  assert out["chunks_run"] == 1 and out["env_steps"] == PER_CHUNK
