@@ -81,8 +81,12 @@ def spec_from_flags() -> experiment.Spec:
 
 
 def workdir_from_flags(seed_offset: int = 0) -> str:
-  return FLAGS.workdir.format(task=FLAGS.task, inputs=FLAGS.inputs, scheduler=FLAGS.scheduler,
-                              seed=FLAGS.seed + seed_offset)
+  try:
+    return FLAGS.workdir.format(task=FLAGS.task, inputs=FLAGS.inputs, scheduler=FLAGS.scheduler,
+                                seed=FLAGS.seed + seed_offset)
+  except (KeyError, IndexError, ValueError) as e:
+    raise app.UsageError("--workdir=%r: its {fields} may be only {task}, {inputs}, {scheduler} "
+                         "and {seed} (%s: %s)" % (FLAGS.workdir, type(e).__name__, e)) from None
 
 
 def workdirs_from_flags():

@@ -87,8 +87,58 @@ class Config:
   def replace(self, **changes) -> "Config":
     return dataclasses.replace(self, **changes)
 
+  def validate(self) -> "Config":
+    """This config, or ValueError naming each field whose value no run can use."""
+    bad = []
+    for name in _AT_LEAST_ONE:
+      if getattr(self, name) < 1:
+        bad.append("%s=%r must be >= 1" % (name, getattr(self, name)))
+    for name in ("min_replay_steps", "updates_per_iteration"):
+      if getattr(self, name) < 0:
+        bad.append("%s=%r must be >= 0" % (name, getattr(self, name)))
+    for name in _POSITIVE:
+      if not getattr(self, name) > 0:
+        bad.append("%s=%r must be > 0" % (name, getattr(self, name)))
+    for name, low, high in _UNIT_RANGES:
+      value = getattr(self, name)
+      if not (low(value) and value <= 1):
+        bad.append("%s=%r must lie in %s 1]" % (name, value, high))
+    for name, choices in _CHOICES.items():
+      if getattr(self, name) not in choices:
+        bad.append("%s=%r must be one of %s" % (name, getattr(self, name), ", ".join(choices)))
+    if len(self.conv_channels) != len(self.conv_kernels) or not self.conv_channels or min(
+        self.conv_channels + self.conv_kernels) < 1:
+      bad.append("conv_channels=%s and conv_kernels=%s must be positive and of one length"
+                 % (self.conv_channels, self.conv_kernels))
+    if self.scheduler_prefix_length < -1:
+      bad.append("scheduler_prefix_length=%d must be >= -1 (-1: all previous intentions)"
+                 % self.scheduler_prefix_length)
+    if self.min_replay_steps > self.replay_capacity:
+      bad.append("min_replay_steps=%d exceeds replay_capacity=%d: the learner would never "
+                 "start" % (self.min_replay_steps, self.replay_capacity))
+    if bad:
+      raise ValueError("bad agent config: " + "; ".join(bad))
+    return self
+
   def to_dict(self) -> Dict[str, Any]:
     return dataclasses.asdict(self)
+
+
+_AT_LEAST_ONE = ("policy_torso_size", "policy_head_size", "critic_torso_size", "critic_head_size",
+                 "conv_stride", "num_samples", "sequence_length", "target_update_period",
+                 "batch_size", "replay_capacity", "num_envs", "unroll_length",
+                 "iterations_per_chunk", "episode_length", "switch_every",
+                 "scheduler_max_table_entries", "eval_envs")
+_POSITIVE = ("init_std", "min_std", "epsilon", "epsilon_mean", "epsilon_stddev", "learning_rate",
+             "dual_learning_rate", "max_grad_norm", "scheduler_temperature")
+_UNIT_RANGES = (  # (field, lower test, its interval's opening): rates, a discount, a fraction
+    ("discount", lambda v: v > 0, "(0,"), ("retrace_lambda", lambda v: v >= 0, "[0,"),
+    ("scheduler_table_lr", lambda v: v > 0, "(0,"), ("gain_fast_rate", lambda v: v > 0, "(0,"),
+    ("gain_slow_rate", lambda v: v > 0, "(0,"), ("executed_rate", lambda v: v > 0, "(0,"),
+    ("main_task_fraction", lambda v: v >= 0, "[0,"))
+_CHOICES = {"inputs": ("state", "pixels", "embedding"),
+            "scheduler": ("uniform", "sacq", "sacq_improved"),
+            "sampled_q_dtype": ("float32", "bfloat16")}
 
 
 def parse_override(config: Config, assignment: str) -> Config:

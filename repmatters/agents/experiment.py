@@ -122,13 +122,33 @@ def physics_impl(spec: Spec) -> str:
 
 
 def check(spec: Spec) -> None:
-  """Raises ValueError for a spec whose backend, config overrides or env overrides are bad,
-  before a workdir records it."""
+  """Raises ValueError for a spec whose task, inputs, auxiliary tasks, sizes, backend, config
+  overrides or env overrides are bad, before a workdir records it (no model is loaded)."""
+  from repmatters import sim  # pylint: disable=g-import-not-at-top
+  tasks = ("point_mass",) + sim.TASK_DOMAINS
+  if spec.task not in tasks:
+    raise ValueError("unknown task %r: choose one of %s" % (spec.task, ", ".join(tasks)))
+  if spec.inputs not in ("state", "pixels"):
+    _representation_name("inputs", spec.inputs, "state, pixels")
+  if spec.aux_tasks not in ("handcrafted", "none"):
+    _representation_name("aux_tasks", spec.aux_tasks, "handcrafted, none")
+  for name, low in (("num_envs", 1), ("image_size", 1), ("episode_length", 0),
+                    ("representation_size", 0)):
+    if getattr(spec, name) < low:
+      raise ValueError("--%s=%d must be >= %d" % (name, getattr(spec, name), low))
   physics_impl(spec)
   make_config(spec)
   if spec.task != "point_mass":
-    from repmatters import sim  # pylint: disable=g-import-not-at-top
     sim.env.parse_overrides(spec.env_overrides)
+
+
+def _representation_name(flag: str, name: str, others: str) -> None:
+  from repmatters import representations  # pylint: disable=g-import-not-at-top
+  try:
+    representations.canonical_name(name)
+  except ValueError as e:
+    raise ValueError("--%s=%r is neither %s nor a representation: %s" % (flag, name, others, e)
+                     ) from None
 
 
 def make_env(spec: Spec, with_cameras: Optional[bool] = None):
@@ -163,7 +183,7 @@ def make_config(spec: Spec) -> Config:
       replay_capacity=1_000_000 if pixels else 3_000_000)
   for assignment in spec.overrides:
     config = parse_override(config, assignment)
-  return config
+  return config.validate()
 
 
 def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any, AgentInputs]:

@@ -121,6 +121,17 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     raise FileNotFoundError("no warm start file %s" % warm_start)
   if len(set(workdirs)) != size:
     raise ValueError("a population's workdirs must differ, got %s" % workdirs)
+  for name, value in (("total_env_steps", total_env_steps), ("stop_after_s", stop_after_s),
+                      ("eval_every_chunks", eval_every_chunks)):
+    if value < 0:
+      raise ValueError("%s=%s must be >= 0 (0: %s)" % (
+          name, value, {"total_env_steps": "only a checkpoint of the initial state",
+                        "stop_after_s": "never stop early",
+                        "eval_every_chunks": "no in-training evaluation"}[name]))
+  if not checkpoint_every_s > 0:
+    raise ValueError("checkpoint_every_s=%s must be > 0" % checkpoint_every_s)
+  if size == 1:
+    sharding.resolve_num_devices(num_devices)  # more devices than there are fails here
   experiment.check(spec)  # a bad backend or override fails before anything is written
   specs = [dataclasses.replace(spec, seed=spec.seed + k) for k in range(size)]
   checkpointers = [Checkpointer(os.path.join(w, CHECKPOINT_DIR), save_replay=save_replay)
@@ -177,6 +188,9 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
       state = sharding.shard_state(state, sharding.make_mesh(num_devices))
     wall_offset = float(restored[0][1].get("wall_clock_s", 0.0))
     logging.info("resumed from %s at %d env steps", ", ".join(workdirs), steps[0])
+    if warm_start:
+      logging.warning("ignoring --warm_start=%s: %s has a checkpoint and resumes from it",
+                      warm_start, workdirs[0])
   elif warm_start:
     state, started = warm_start_lib.apply(single.init(keys[0]), warm_start)
     if started.get("task_names") and list(started["task_names"]) != list(trainer.task_names):
@@ -349,6 +363,8 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   replace the sim settings the run trained with; the others stay. max_envs_per_call: envs per
   jitted call (0: 16 on the CPU, where larger batches deadlock, chunked_eval.py; all at once
   elsewhere; < 0: all at once everywhere)."""
+  if num_envs < 1:
+    raise ValueError("num_envs=%d must be >= 1 (evaluation episodes per task)" % num_envs)
   if not 0 <= trace_envs <= num_envs:
     raise ValueError("trace_envs=%d must lie in [0, num_envs=%d]" % (trace_envs, num_envs))
   spec = experiment.read_spec(workdir)
@@ -359,7 +375,8 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   want_frames = bool(gif_path)
   config, env, inputs = experiment.build(
       spec, with_cameras=experiment.needs_cameras(spec) or want_frames)
-  trainer = train_lib.make_train(config.replace(num_envs=1, replay_capacity=16), env, inputs)
+  policy_only = config.replace(num_envs=1, replay_capacity=16, min_replay_steps=0)  # no replay
+  trainer = train_lib.make_train(policy_only, env, inputs)
   checkpointer = Checkpointer(os.path.join(workdir, CHECKPOINT_DIR))
   key = jax.random.PRNGKey(seed)
   abstract = jax.eval_shape(trainer.init, key)
@@ -398,6 +415,7 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
     write_gif(results["frames"], gif_path)
     out["gif"] = gif_path
   output = output or os.path.join(workdir, "eval_%s.json" % meta.get("env_steps"))
+  os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
   if trace_envs:
     out["trace"] = os.path.splitext(output)[0] + "_trace.csv"
     write_trace(results["trace"], out["trace"])

@@ -117,6 +117,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   """
   if members < 0:
     raise ValueError("members must be >= 0, got %d" % members)
+  config.validate()
   if members and mesh is not None and mesh.size > 1:
     raise ValueError("a population runs on one device")
   episode_length = env_episode_length(env, config.episode_length)

@@ -1,12 +1,14 @@
 """What a workdir's recorded spec (experiment.json) does on a relaunch, and what a bad one does."""
 
 import dataclasses
+import logging
 import os
 
 import pytest
 
 from repmatters.agents import experiment
 from repmatters.agents import runner
+from repmatters.agents import warm_start
 from tests.agents.test_warm_start import SPEC_OVERRIDES
 
 SPEC = experiment.Spec(task="point_mass", num_envs=8, episode_length=8, overrides=SPEC_OVERRIDES)
@@ -41,3 +43,56 @@ def test_a_workdir_with_a_checkpoint_resumes_its_own_spec(tmp_path):
   assert experiment.read_spec(workdir).num_envs == 8
   assert sorted(os.listdir(os.path.join(workdir, runner.CHECKPOINT_DIR))) == [
       str(PER_CHUNK), str(2 * PER_CHUNK)]
+
+
+@pytest.mark.parametrize("changes,message", [
+    ({"task": "nosuch"}, r"unknown task 'nosuch': choose one of point_mass, lift, push, stack"),
+    ({"inputs": "pixel"}, r"--inputs='pixel' is neither state, pixels nor a representation: "
+                          r"unknown representation 'pixel'"),
+    ({"aux_tasks": "handcraft"}, r"--aux_tasks='handcraft' is neither handcrafted, none nor a "
+                                 r"representation"),
+    ({"num_envs": 0}, r"--num_envs=0 must be >= 1"),
+    ({"episode_length": -1}, r"--episode_length=-1 must be >= 0"),
+    ({"overrides": ["batch_size=0"]}, r"batch_size=0 must be >= 1"),
+])
+def test_a_bad_spec_fails_before_anything_is_written(tmp_path, changes, message):
+  workdir = str(tmp_path / "run")
+  with pytest.raises(ValueError, match=message):
+    runner.run_training(dataclasses.replace(SPEC, **changes), workdir, PER_CHUNK, progress=False)
+  assert not os.path.exists(workdir)
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"total_env_steps": -5}, r"total_env_steps=-5 must be >= 0"),
+    ({"stop_after_s": -1.0}, r"stop_after_s=-1.0 must be >= 0"),
+    ({"eval_every_chunks": -1}, r"eval_every_chunks=-1 must be >= 0"),
+    ({"checkpoint_every_s": 0.0}, r"checkpoint_every_s=0.0 must be > 0"),
+    ({"num_devices": 99}, r"num_devices=99 but \d+ devices are available"),
+])
+def test_bad_run_arguments_fail_before_anything_is_written(tmp_path, kwargs, message):
+  workdir = str(tmp_path / "run")
+  kwargs = {"total_env_steps": PER_CHUNK, **kwargs}
+  with pytest.raises(ValueError, match=message):
+    runner.run_training(SPEC, workdir, progress=False, **kwargs)
+  assert not os.path.exists(workdir)
+
+
+def test_a_warm_start_for_a_workdir_that_resumes_is_ignored_out_loud(tmp_path, caplog):
+  workdir = str(tmp_path / "run")
+  runner.run_training(SPEC, workdir, PER_CHUNK, progress=False)
+  path = str(tmp_path / "ws.npz")
+  warm_start.export(workdir, path)
+  with caplog.at_level(logging.WARNING):
+    out = runner.run_training(SPEC, workdir, 2 * PER_CHUNK, progress=False, warm_start=path)
+  assert out["env_steps"] == 2 * PER_CHUNK
+  assert "ignoring --warm_start=%s: %s has a checkpoint" % (path, workdir) in caplog.text
+
+
+def test_evaluation_checks_its_envs_first_and_makes_its_output_folder(tmp_path):
+  workdir = str(tmp_path / "run")
+  runner.run_training(SPEC, workdir, PER_CHUNK, progress=False)
+  with pytest.raises(ValueError, match=r"num_envs=0 must be >= 1"):
+    runner.run_evaluation(workdir, num_envs=0)
+  output = str(tmp_path / "new" / "folder" / "eval.json")
+  out = runner.run_evaluation(workdir, num_envs=2, all_tasks=False, output=output)
+  assert out["json"] == output and os.path.isfile(output)
