@@ -51,9 +51,7 @@ def main(argv):
   del argv
   logging.set_verbosity(logging.WARNING)
   rep, params = train.load_representation(_WORKDIR.value, _SIZE.value)
-  ckpt = train.Checkpointer(train.checkpoint_dir(_WORKDIR.value))
-  meta = ckpt.restore_meta()
-  ckpt.close()
+  meta = train.load_meta(_WORKDIR.value)
   dataset_dir = meta["data"]["dataset_dir"] if _DATASET_DIR.value is None else _DATASET_DIR.value
   camera = _CAMERA.value or meta["data"]["camera"]
   kw = dict(image_size=rep.image_size, batch_size=_BATCH_SIZE.value, seed=_SEED.value,

@@ -44,19 +44,24 @@ _STEPS = flags.DEFINE_integer("steps", 10_000, "Total optimiser steps.")
 _BATCH_SIZE = flags.DEFINE_integer("batch_size", 0, "Batch size (0: the model's default).")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed.")
 _IMAGE_SIZE = flags.DEFINE_integer("image_size", 64, "Image side in pixels (the agent's: 64).")
-_CAMERA = flags.DEFINE_string("camera", "front_left", "Camera of the dataset.")
+_CAMERA = flags.DEFINE_string("camera", "front_left",
+                              "Camera of the dataset (needs --dataset_dir: the synthetic squares "
+                              "have no cameras).")
 _LEARNING_RATE = flags.DEFINE_float("learning_rate", None, "Override the learning rate.")
 _BETA = flags.DEFINE_float("beta", None, "Override beta (VAEs, MONet).")
 _CONFIG = flags.DEFINE_string("config", "", "JSON dict of further make() overrides.")
 _PAIR_EPISODES = flags.DEFINE_enum(
     "pair_episodes", "same", ["same", "any"],
     "Frame pairs (Transporter): both frames from one episode, or the target from any episode.")
-_LOG_EVERY = flags.DEFINE_integer("log_every", 50, "Steps between scalar logs.")
+_LOG_EVERY = flags.DEFINE_integer("log_every", 50, "Steps between scalar logs (>= 1).")
 _NUM_DEVICES = flags.DEFINE_integer("num_devices", 0, "Data-parallel devices (0: all local ones).")
-_FIGURE_EVERY = flags.DEFINE_integer("figure_every", 1000, "Steps between figures.")
-_CHECKPOINT_EVERY = flags.DEFINE_integer("checkpoint_every", 1000, "Steps between checkpoints.")
+_FIGURE_EVERY = flags.DEFINE_integer("figure_every", 1000,
+                                     "Steps between figures (0: only the final one).")
+_CHECKPOINT_EVERY = flags.DEFINE_integer(
+    "checkpoint_every", 1000, "Steps between checkpoints (0: none by steps; --checkpoint_every_s "
+    "and the final checkpoint still apply).")
 _CHECKPOINT_EVERY_S = flags.DEFINE_float("checkpoint_every_s", 120.0,
-                                         "Seconds between checkpoints (also).")
+                                         "Seconds between checkpoints (also; 0: none by time).")
 _STOP_AFTER_S = flags.DEFINE_float("stop_after_s", 0.0,
                                    "Checkpoint and stop after this many seconds (0: never).")
 _STEPS_PER_CALL = flags.DEFINE_integer(
@@ -163,8 +168,30 @@ class PeriodicEvaluation:
     return row
 
 
+def check_flags() -> None:
+  """app.UsageError for flag values the training loop cannot use, before anything is built."""
+  if _LOG_EVERY.value < 1:
+    raise app.UsageError("--log_every must be >= 1 (steps between scalar logs), got %d"
+                         % _LOG_EVERY.value)
+  for holder in (_FIGURE_EVERY, _CHECKPOINT_EVERY):
+    if holder.value < 0:
+      raise app.UsageError("--%s must be >= 0 (0: off), got %d" % (holder.name, holder.value))
+  if _CHECKPOINT_EVERY_S.value < 0:
+    raise app.UsageError("--checkpoint_every_s must be >= 0 (0: off), got %g"
+                         % _CHECKPOINT_EVERY_S.value)
+  if _STEPS_PER_CALL.value < 1:
+    raise app.UsageError("--steps_per_call must be >= 1, got %d" % _STEPS_PER_CALL.value)
+  if _BATCH_SIZE.value < 0:
+    raise app.UsageError("--batch_size must be >= 0 (0: the model's default), got %d"
+                         % _BATCH_SIZE.value)
+  if flags.FLAGS[_CAMERA.name].present and not _DATASET_DIR.value:
+    raise app.UsageError("--camera=%s needs --dataset_dir: the synthetic squares (no "
+                         "--dataset_dir) have no cameras" % _CAMERA.value)
+
+
 def main(argv):
   del argv
+  check_flags()
   logging.set_verbosity(logging.WARNING)  # orbax logs every save at INFO
   name = representations.canonical_name(_MODEL.value)
   size = _SIZE.value
@@ -177,8 +204,6 @@ def main(argv):
   os.makedirs(workdir, exist_ok=True)
 
   per_call = _STEPS_PER_CALL.value
-  if per_call < 1:
-    raise app.UsageError("--steps_per_call must be >= 1, got %d" % per_call)
   pair_kw = ({"pair_episodes": _PAIR_EPISODES.value}
              if rep.paired and _PAIR_EPISODES.value != "same" else {})
   if pair_kw and not _DATASET_DIR.value:
@@ -223,7 +248,7 @@ def main(argv):
     t_start = t_last = t_ckpt = time.time()
     wall_before = float(meta.get("train_wall_s", 0.0))
     n_last = done = start
-    crossed = lambda every, before, after: after // every > before // every
+    crossed = lambda every, before, after: every > 0 and after // every > before // every
     evaluate = (PeriodicEvaluation(rep, workdir, 64)
                 if _EVAL_EVERY_S.value > 0 else None)
     t_eval, eval_s = time.time(), 0.0
@@ -263,7 +288,7 @@ def main(argv):
         t_last += spent  # images/s counts training time only
         now = t_eval = time.time()
       due = (crossed(_CHECKPOINT_EVERY.value, before, done)
-             or now - t_ckpt >= _CHECKPOINT_EVERY_S.value)
+             or (_CHECKPOINT_EVERY_S.value > 0 and now - t_ckpt >= _CHECKPOINT_EVERY_S.value))
       meta["train_wall_s"] = train_wall(now)
       if due and done < _STEPS.value:
         ckpt.save(state, meta)

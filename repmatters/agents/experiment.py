@@ -195,7 +195,7 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
     if not spec.representation_dir:
       raise ValueError("--inputs=%s needs --representation_dir" % spec.inputs)
     embed, _ = load_representation(spec.inputs, spec.representation_dir,
-                                   spec.representation_size or None)
+                                   spec.representation_size or None, image_size=spec.image_size)
   tasks = handcrafted_tasks(env)
   if spec.aux_tasks == "none":
     tasks = sparse_main_task(env)
@@ -203,7 +203,8 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
     if not spec.representation_dir:
       raise ValueError("--aux_tasks=%s needs --representation_dir" % spec.aux_tasks)
     task_embed, rep = load_representation(spec.aux_tasks, spec.representation_dir,
-                                          spec.representation_size or None)
+                                          spec.representation_size or None,
+                                          image_size=spec.image_size)
     z_min, z_max = getattr(rep, "z_min", None), getattr(rep, "z_max", None)
     if z_min is None or z_max is None:
       raise RepresentationNotReady(

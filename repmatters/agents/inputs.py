@@ -119,20 +119,31 @@ def make_inputs(config: Config, env, embed: Optional[EmbedFn] = None,
 
 
 def load_representation(name: str, directory: str, size: Optional[int] = None,
-                        camera: int = 0) -> Tuple[EmbedFn, Any]:
+                        camera: int = 0, image_size: Optional[int] = None
+                        ) -> Tuple[EmbedFn, Any]:
   """A frozen representation as embed(obs) -> z, plus the loaded model object.
 
-  `rep, params = representations.load(name, directory, size=size)` (a trained checkpoint
-  under `directory`, or the untrained colour segmentation / random projection), with
-  `rep.encode(params, images u8[B, H, W, 3]) -> f32[B, D]`. The embedding is computed on camera
-  `camera` of obs['images'] (u8[C, H, W, 3]).
+  `rep, params = representations.load(name, directory, size=size, image_size=image_size)` (a
+  trained checkpoint under `directory`, or the untrained colour segmentation / random
+  projection), with `rep.encode(params, images u8[B, H, W, 3]) -> f32[B, D]`. The embedding is
+  computed on camera `camera` of obs['images'] (u8[C, H, W, 3]). A checkpoint trained at another
+  size than `image_size`, or than the images embed() is traced with, is a ValueError that names
+  both sizes and --image_size.
   """
   from repmatters import representations  # pylint: disable=g-import-not-at-top
-  rep, params = representations.load(name, directory, size=size)
+  rep, params = representations.load(name, directory, size=size, image_size=image_size)
+  expected = int(rep.image_size)
 
   def embed(obs):
     if "images" not in obs:
       raise ValueError("representation %r needs an env with cameras (obs['images'])" % name)
-    return rep.encode(params, obs["images"][camera][None])[0]
+    image = obs["images"][camera]
+    if tuple(image.shape[:2]) != (expected, expected):
+      raise ValueError(
+          "representation %r%s takes %d px images, but the env renders %s px: pass "
+          "--image_size=%d (or use a representation trained at the env's size)"
+          % (name, " in %s" % directory if directory else "", expected,
+             "x".join(str(d) for d in image.shape[:2]), expected))
+    return rep.encode(params, image[None])[0]
 
   return embed, rep

@@ -83,8 +83,11 @@ class GenerateConfig:
     if not self.domains or bad:
       raise ValueError("domains must be a non-empty subset of %s, got %s"
                        % (ALL_DOMAINS, self.domains))
-    if self.num_episodes < 1 or self.episode_length < 1 or self.shard_episodes < 1:
-      raise ValueError("num_episodes, episode_length and shard_episodes must be >= 1")
+    for field in ("num_episodes", "episode_length", "shard_episodes"):
+      if getattr(self, field) < 1:
+        raise ValueError("%s must be >= 1, got %r (--%s)" % (field, getattr(self, field), field))
+    if self.check_size < 1:
+      raise ValueError("check_size must be >= 1, got %r (--check_size)" % self.check_size)
     if not (0 <= self.random_fraction <= 1 and 0 <= self.swap_fraction <= 1):
       raise ValueError("random_fraction and swap_fraction must be in [0, 1]")
     if (len(self.mode_weights) != 4 or min(self.mode_weights) < 0
@@ -293,11 +296,26 @@ def _shard_arrays(episodes: Sequence[Dict[str, np.ndarray]]) -> Dict[str, np.nda
   return out
 
 
+def _config_diff(old: Dict[str, Any], new: Dict[str, Any]) -> Dict[str, Tuple[Any, Any]]:
+  """{key: (on disk, requested)} of the content keys that differ (num_episodes may grow)."""
+  return {k: (old.get(k), v) for k, v in new.items() if k != "num_episodes" and old.get(k) != v}
+
+
 def _compatible(old: Dict[str, Any], new: Dict[str, Any]) -> None:
-  diff = {k: (old.get(k), v) for k, v in new.items() if k != "num_episodes" and old.get(k) != v}
+  diff = _config_diff(old, new)
   if diff:
     raise ValueError("the output directory holds a dataset generated with a different config "
                      "(key: (on disk, requested)): %s; use another --out_dir" % diff)
+
+
+def _check_sizes(num_envs: int, chunk: int, max_shards: Optional[int], image_size: int) -> None:
+  """ValueError naming the argument (and flag) of a size generate() cannot use."""
+  for name, value in (("num_envs", num_envs), ("chunk", chunk), ("image_size", image_size)):
+    if int(value) < 1:
+      raise ValueError("%s must be >= 1, got %r (--%s)" % (name, value, name))
+  if max_shards is not None and int(max_shards) < 1:
+    raise ValueError("max_shards must be >= 1 or None (all), got %r (--max_shards: 0 for all)"
+                     % max_shards)
 
 
 def generate(out_dir: str, config: GenerateConfig, *, num_envs: int = 1024, impl: str = "auto",
@@ -323,6 +341,7 @@ def generate(out_dir: str, config: GenerateConfig, *, num_envs: int = 1024, impl
     {'manifest', 'written', 'skipped', 'repaired' {name: reason}, 'steps', 'wall_s',
      'steps_per_s', 'steady_steps_per_s' (after the first wave, i.e. without compilation)}.
   """
+  _check_sizes(num_envs, chunk, max_shards, image_size)   # before anything is written
   os.makedirs(out_dir, exist_ok=True)
   impl = sim.resolve_impl(impl)
   length = config.episode_length
@@ -331,8 +350,15 @@ def generate(out_dir: str, config: GenerateConfig, *, num_envs: int = 1024, impl
                                         config.check_size)
   manifest = _manifest(config, env, image_size)
   skipped, repaired = [], {}
-  if os.path.exists(os.path.join(out_dir, shards.MANIFEST)):
-    old = shards.read_manifest(out_dir)
+  old = (shards.read_manifest(out_dir)
+         if os.path.exists(os.path.join(out_dir, shards.MANIFEST)) else None)
+  if old is not None and not old.get("shards") and _config_diff(old["config"],
+                                                                manifest["config"]):
+    # Nothing was finished under the old config (e.g. a run that failed at once): start over.
+    log("%s has no finished shard of its earlier config %s; starting over with the requested one"
+        % (out_dir, _config_diff(old["config"], manifest["config"])))
+    old = None
+  if old is not None:
     _compatible(old["config"], manifest["config"])
     manifest["runs"] = old.get("runs", [])
     manifest["counts"]["nan_episodes"] = 0

@@ -13,6 +13,7 @@ $REPMATTERS_REPRESENTATIONS or entry points).
 """
 
 import dataclasses
+from typing import Optional
 
 from repmatters.representations import beta_vae
 from repmatters.representations import colour_segmentation
@@ -112,6 +113,7 @@ def _make_registered(name: str, size: str, image_size: int, overrides) -> Repres
   return rep
 
 
+DEFAULT_IMAGE_SIZE = 64  # the agent's camera images; untrained models are built at it by default
 _SIZE_BY_DIM = {0: "full", 2: "small", 16: "medium"}
 
 
@@ -154,12 +156,14 @@ class FrozenRepresentation:
     return getattr(self.rep, name)
 
 
-def load(name: str, directory: str = "", size="full", image_size: int = 64):
+def load(name: str, directory: str = "", size="full", image_size: Optional[int] = None):
   """(rep, params) of a frozen representation, as the agent consumes it.
 
   Trained models (VAEs, MONet, Transporter) come from the checkpoint that
   `experiments/train_representation.py` wrote in `directory` (small / medium dim selection
-  applied). The untrained ones (colour segmentation, random projection) need no directory.
+  applied); `image_size`, when given, must be the one it was trained at (ValueError naming both
+  otherwise). The untrained ones (colour segmentation, random projection) need no directory and
+  are built at `image_size` (default 64).
   `rep.z_min` / `rep.z_max` hold the embedding's dataset range when `directory` has one.
   """
   rep, params = _load_model(name, directory, size, image_size)
@@ -174,12 +178,14 @@ def load(name: str, directory: str = "", size="full", image_size: int = 64):
   return FrozenRepresentation(rep, *(bounds or (None, None))), params
 
 
-def _load_model(name: str, directory: str, size, image_size: int):
+def _load_model(name: str, directory: str, size, image_size: Optional[int] = None):
   import numpy as np  # pylint: disable=import-outside-toplevel
   name = canonical_name(name)
   size = size_name(size)
-  probe = make(name, size="full", image_size=image_size)
+  built_size = DEFAULT_IMAGE_SIZE if image_size is None else int(image_size)
+  probe = make(name, size="full", image_size=built_size)
   if not probe.trainable:
+    image_size = built_size
     rep = make(name, size=size, image_size=image_size)
     sample = np.zeros((1, image_size, image_size, 3), np.uint8)
     return rep, rep.init(interface.rbg_key(0), sample)
@@ -187,7 +193,7 @@ def _load_model(name: str, directory: str, size, image_size: int):
     raise ValueError("representation %r is trained: pass the directory of its checkpoint "
                      "(experiments/train_representation.py --workdir)" % name)
   from repmatters.representations import train  # pylint: disable=import-outside-toplevel
-  rep, params = train.load_representation(directory, size)
+  rep, params = train.load_representation(directory, size, image_size=image_size)
   if canonical_name(rep.name) != name:
     raise ValueError("checkpoint in %s holds %r, not %r" % (directory, rep.name, name))
   return rep, params

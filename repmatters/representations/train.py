@@ -93,12 +93,21 @@ def device_batch(batch: Mapping[str, Any], keys=("images", "source", "target")) 
 
 
 class Checkpointer:
-  """Orbax CheckpointManager of (TrainState, json meta) under `directory`."""
+  """Orbax CheckpointManager of (TrainState, json meta) under `directory`.
 
-  def __init__(self, directory: str, max_to_keep: int = 3):
+  `create=True` (training) creates the directory; `create=False` (reading) raises
+  FileNotFoundError naming it when it does not exist, and creates nothing.
+  """
+
+  def __init__(self, directory: str, max_to_keep: int = 3, create: bool = True):
     self.directory = os.path.abspath(directory)
+    if not create and not os.path.isdir(self.directory):
+      raise FileNotFoundError(f"no checkpoint under {self.directory}: no such directory (is the "
+                              "path right? experiments/train_representation.py --workdir writes "
+                              "<workdir>/checkpoints)")
     self.manager = ocp.CheckpointManager(
-        self.directory, options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True))
+        self.directory, options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep,
+                                                             create=create))
 
   def latest_step(self) -> Optional[int]:
     return self.manager.latest_step()
@@ -158,12 +167,37 @@ def make_from_meta(meta: Mapping[str, Any], size: Optional[str] = None) -> inter
   return rep
 
 
-def load_representation(workdir: str, size: Optional[str] = None, step: Optional[int] = None
+def load_meta(workdir: str, step: Optional[int] = None) -> Dict[str, Any]:
+  """The meta of the checkpoint in `workdir` (latest step by default); creates nothing."""
+  ckpt = Checkpointer(checkpoint_dir(workdir), create=False)
+  try:
+    return ckpt.restore_meta(step)
+  finally:
+    ckpt.close()
+
+
+def check_image_size(meta: Mapping[str, Any], image_size: Optional[int], workdir: str) -> None:
+  """ValueError unless the checkpoint was trained on `image_size` px images (None: any)."""
+  trained = int(meta["image_size"])
+  if image_size is not None and int(image_size) != trained:
+    raise ValueError(
+        f"the representation in {os.path.abspath(workdir)} was trained on {trained} px images, "
+        f"not the requested {int(image_size)} px: pass --image_size={trained} (or train one at "
+        f"{int(image_size)} px: train_representation.py --image_size={int(image_size)})")
+
+
+def load_representation(workdir: str, size: Optional[str] = None, step: Optional[int] = None,
+                        image_size: Optional[int] = None
                         ) -> Tuple[interface.Representation, Any]:
-  """(rep, params) of the checkpoint in `workdir` (selection applied for small / medium)."""
-  ckpt = Checkpointer(checkpoint_dir(workdir))
+  """(rep, params) of the checkpoint in `workdir` (selection applied for small / medium).
+
+  Opening it creates nothing (FileNotFoundError names a missing directory); `image_size`, when
+  given, must be the checkpoint's (ValueError naming both otherwise).
+  """
+  ckpt = Checkpointer(checkpoint_dir(workdir), create=False)
   try:
     meta = ckpt.restore_meta(step)
+    check_image_size(meta, image_size, workdir)
     rep = make_from_meta(meta, size)
     s = int(meta["image_size"])
     sample = {"images": np.zeros((1, s, s, 3), np.uint8)}
