@@ -107,6 +107,8 @@ def read_curve(path: str, metric: str) -> Optional[Tuple[np.ndarray, np.ndarray]
 
 def seed_stats(curves: List[Tuple[np.ndarray, np.ndarray]], points: int) -> Dict[str, np.ndarray]:
   """Median and quartiles over seeds on a common grid (the env steps all seeds reached)."""
+  if points < 2:
+    raise ValueError("points must be >= 2, got %d" % points)
   lo = max(c[0][0] for c in curves)
   hi = min(c[0][-1] for c in curves)
   grid = np.linspace(lo, hi, points) if hi > lo else np.array([hi])
@@ -131,6 +133,26 @@ def load_sweep(root: str, sweep: sweeps.Sweep, runs, metric: str, points: int):
     if curves:
       out[run.name] = (run, seeds, seed_stats(curves, points))
   return out
+
+
+def why_nothing(root: str, sweep: sweeps.Sweep, runs, metric: str) -> str:
+  """Why load_sweep found no curve: no episodes.csv, none with `metric`, or no rows yet."""
+  where = os.path.join(root, sweep.name)
+  paths = sorted(p for run in runs for p in glob.glob(
+      os.path.join(where, run.name, "seed_*", "episodes.csv")))
+  if not paths:
+    return "no episodes.csv under %s for these runs" % where
+  headers = []
+  for path in paths:
+    with open(path) as f:
+      headers.append(next(csv.reader(f), []))
+  with_metric = [p for p, h in zip(paths, headers) if metric in h]
+  if not with_metric:
+    return ("no episodes.csv under %s has a %r column (%d found; see --metric)"
+            % (where, metric, len(paths)))
+  return ("the episodes.csv files under %s have no episodes yet (%d found, e.g. %s: no rows "
+          "with %r; train_agent adds them as episodes end)" % (where, len(with_metric),
+                                                             with_metric[0], metric))
 
 
 def _values(runs, key: Optional[str], given) -> List[Optional[str]]:
@@ -233,11 +255,14 @@ def main(argv):
     sweep, runs = sweeps.resolve(FLAGS.sweep, FLAGS.extra_representations)
   except ValueError as e:
     raise app.UsageError(str(e)) from e
+  if FLAGS.points < 2:
+    raise app.UsageError("--points must be >= 2 (grid points of the resampled curves), got %d"
+                         % FLAGS.points)
   out = FLAGS.out or os.path.join("docs", "figures", sweep.name)
   data = load_sweep(FLAGS.root, sweep, runs, FLAGS.metric, FLAGS.points)
   if not data:
-    print("nothing to plot: no episodes.csv with a %r column under %s for sweep %s" %
-          (FLAGS.metric, os.path.join(FLAGS.root, sweep.name), FLAGS.sweep))
+    print("nothing to plot for sweep %s: %s" % (FLAGS.sweep,
+                                                why_nothing(FLAGS.root, sweep, runs, FLAGS.metric)))
     return 1
   paths = plot(data, sweep, out, FLAGS.metric)
   with open(out + ".json", "w") as f:

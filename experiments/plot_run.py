@@ -46,6 +46,30 @@ def run_label(workdir: str) -> str:
   return os.path.basename(os.path.normpath(workdir))
 
 
+def read_curves(workdir: str):
+  """[(what, style, column, columns)] of the CURVES that `workdir` has rows of."""
+  found = []
+  for filename, column, what, style in CURVES:
+    path, names = os.path.join(workdir, filename), ["env_steps", "wall_clock_s", column]
+    if filename == "episodes.csv":  # rows of few episodes pooled (plot.pool_rows)
+      cols = read_pooled(path, names, count_column(column))
+    else:
+      cols = read_columns(path, names)
+    if cols:
+      found.append((what, style, column, cols))
+  return found
+
+
+def why_empty(workdir: str) -> str:
+  """Why `workdir` has no curve to draw, in words that name it."""
+  if os.path.exists(os.path.join(workdir, "episodes.csv")):
+    return ("%s has no episodes yet (its episodes.csv has no rows; train_agent adds them as "
+            "episodes end)" % workdir)
+  if os.path.exists(os.path.join(workdir, "experiment.json")):
+    return "%s has no episodes yet (launched, but no episodes.csv written)" % workdir
+  return "%s has no episodes.csv or chunks.csv: is it a train_agent workdir?" % workdir
+
+
 def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> List[str]:
   """Draws the figure; returns the written paths. Raises if no workdir has any curve."""
   curves = len(workdirs) * len(CURVES)  # legend entries at most: a panel of their own below
@@ -55,14 +79,7 @@ def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> L
   colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
   drawn = 0
   for i, (workdir, label) in enumerate(zip(workdirs, labels)):
-    for filename, column, what, style in CURVES:
-      path, names = os.path.join(workdir, filename), ["env_steps", "wall_clock_s", column]
-      if filename == "episodes.csv":  # rows of few episodes pooled (plot.pool_rows)
-        cols = read_pooled(path, names, count_column(column))
-      else:
-        cols = read_columns(path, names)
-      if not cols:
-        continue
+    for what, style, column, cols in read_curves(workdir):
       for ax, x in zip(axes, (cols["env_steps"] / 1e6, cols["wall_clock_s"] / 60.0)):
         ax.plot(x, cols[column], linestyle=style, color=colours[i % len(colours)],
                 label="%s, %s" % (label, what))
@@ -91,8 +108,15 @@ def main(argv):
   for w in workdirs:
     if not os.path.isdir(w):
       raise app.UsageError("%s is not a directory" % w)
+  empty = [w for w in workdirs if not read_curves(w)]
+  if len(empty) == len(workdirs):
+    print("nothing to plot: %s" % "; ".join(why_empty(w) for w in empty))
+    return 1
+  for w in empty:
+    print("left out: %s" % why_empty(w))
   for p in plot(workdirs, labels, FLAGS.out, FLAGS.title):
     print("wrote", p)
+  return 0
 
 
 if __name__ == "__main__":

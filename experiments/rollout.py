@@ -83,11 +83,35 @@ def write_gif(env, qpos, path, cameras, size, every):
   return path
 
 
+# Sim config settings this binary sets from flags of its own (not through --env_override).
+OWN_SETTINGS = {"episode_length": "--episode_length", "impl": "--impl"}
+
+
+def check_flags():
+  """The parsed --env_override settings; app.UsageError for a bad flag, before any rollout."""
+  unknown = [t for t in _TASKS.value if t not in sim.TASK_DOMAINS]
+  if unknown or not _TASKS.value:
+    raise app.UsageError("--tasks: unknown task(s) %s; choose from %s"
+                         % (unknown, ", ".join(sim.TASK_DOMAINS)))
+  for flag in (_NUM_ENVS, _LENGTH, _CHUNK, _GIF_SIZE, _GIF_EVERY):
+    if flag.value < 1:
+      raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
+  try:
+    overrides = sim.env.parse_overrides(_ENV_OVERRIDE.value)
+  except ValueError as e:
+    raise app.UsageError("--env_override: %s" % e) from e
+  for name, flag in OWN_SETTINGS.items():
+    if name in overrides:
+      raise app.UsageError("--env_override=%s=...: rollout sets %s from %s; use that flag"
+                           % (name, name, flag))
+  return overrides
+
+
 def main(_):
+  overrides = check_flags()
   results = {}
   for task in _TASKS.value:
-    env = sim.make_env(task, impl=_IMPL.value, episode_length=_LENGTH.value,
-                       **sim.env.parse_overrides(_ENV_OVERRIDE.value))
+    env = sim.make_env(task, impl=_IMPL.value, episode_length=_LENGTH.value, **overrides)
     t0 = time.time()
     success, rew, qpos, phase, grasp, held_z = rollout(
         env, jax.random.PRNGKey(_SEED.value), _NUM_ENVS.value, _LENGTH.value, _NOISE.value,

@@ -16,8 +16,10 @@ three 256-env MPO runs gave 21k env-steps/s together against 14.8k for one alone
 """
 
 import concurrent.futures
+import dataclasses
 import json
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -73,6 +75,86 @@ def launch(argv: Sequence[str], log_path: str,
   return proc
 
 
+def has_checkpoint(workdir: str) -> bool:
+  """Whether workdir/checkpoints holds a saved step (orbax's <step> folders), i.e. train_agent
+  would resume there."""
+  directory = os.path.join(workdir, "checkpoints")
+  return os.path.isdir(directory) and any(
+      name.isdigit() and os.path.isdir(os.path.join(directory, name))
+      for name in os.listdir(directory))
+
+
+# train_agent's multi-string flags of spec fields (repmatters.agents.experiment.Spec); its other
+# spec flags have the fields' names.
+MULTI_FLAGS = {"override": "overrides", "env_override": "env_overrides"}
+FLAG_OF_FIELD = {field: name for name, field in MULTI_FLAGS.items()}
+
+
+def launch_spec(argv: Sequence[str], seed: int):
+  """The experiment spec train_agent builds from `argv` for seed `seed`; None where a value
+  does not parse (train_agent reports it)."""
+  from repmatters.agents import experiment  # pylint: disable=g-import-not-at-top
+  defaults = experiment.Spec()
+  values = {}
+  for arg in argv:
+    name, sep, value = arg[2:].partition("=")
+    if not arg.startswith("--") or not sep:
+      continue
+    if name in MULTI_FLAGS:
+      values.setdefault(MULTI_FLAGS[name], []).append(value)
+    elif name == "cameras":
+      values[name] = [c.strip() for c in value.split(",") if c.strip()]
+    elif name in defaults.__dict__ and name not in FLAG_OF_FIELD:
+      try:
+        values[name] = int(value) if isinstance(getattr(defaults, name), int) else value
+      except ValueError:
+        return None
+  values["seed"] = seed
+  return experiment.Spec(**values)
+
+
+def spec_change(argv: Sequence[str], workdir: str, seed: int) -> str:
+  """What differs between the spec `workdir` resumes (its experiment.json, when it has a
+  checkpoint) and the one `argv` asks for, as '--flag: ...' parts; '' when nothing would be
+  ignored (no checkpoint, no record, or the same spec)."""
+  if not has_checkpoint(workdir):
+    return ""
+  from repmatters.agents import experiment  # pylint: disable=g-import-not-at-top
+  try:
+    stored = experiment.read_spec(workdir)
+  except (ValueError, TypeError):
+    return ""  # an unreadable record: train_agent reports it
+  asked = launch_spec(argv, seed)
+  if stored is None or asked is None:
+    return ""
+  # As train_agent compares them: the physics backend is each launch's own choice.
+  recorded = dataclasses.replace(stored, physics=asked.physics).to_dict()
+  changes = []
+  for field, now in sorted(asked.to_dict().items()):
+    was = recorded.get(field)
+    if was == now:
+      continue
+    flag = "--" + FLAG_OF_FIELD.get(field, field)
+    if isinstance(was, list) and isinstance(now, list):
+      added = [x for x in now if x not in was]
+      dropped = [x for x in was if x not in now]
+      parts = (["adds %s" % added] if added else []) + (["drops %s" % dropped] if dropped else [])
+      changes.append("%s %s" % (flag, ", ".join(parts) or "in another order"))
+    else:
+      changes.append("%s=%s (it was started with %s)" % (flag, now, was))
+  return "; ".join(changes)
+
+
+def last_error(stderr: str) -> str:
+  """The error line of a failed train_agent's stderr: the last exception or FATAL line, else
+  its last line (an absl usage error's message)."""
+  lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+  for line in reversed(lines):
+    if re.match(r"(FATAL\b|[\w.]*(Error|Exception|Interrupt)\b)", line):
+      return line
+  return lines[-1] if lines else ""
+
+
 def is_done(workdir: str, budget: sweeps.Budget) -> bool:
   done = read_json(os.path.join(workdir, DONE_FILE))
   return bool(done) and done.get("summary", {}).get("env_steps", 0) >= budget.env_steps
@@ -118,6 +200,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   """
   if parallel < 1:
     raise ValueError("parallel must be >= 1, got %d" % parallel)
+  if seeds < 1:
+    raise ValueError("seeds must be >= 1, got %d" % seeds)
   sweep, runs = sweeps.resolve(spec, extra_representations)
   budget = sweep.budget
   budget = sweeps.Budget(env_steps=budget_env_steps or budget.env_steps,
@@ -164,11 +248,20 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     head = "[%d/%d] %s" % (k, len(jobs), key)
     if stop.is_set():
       return None
+    changed = [(w, spec_change(argv, w, seed)) for w, seed in zip(workdirs, seeds)]
+    changed = [(w, c) for w, c in changed if c]
     done = [is_done(w, budget) for w in workdirs]
     if all(done):
-      out("%s: done, skipped" % head)
+      out("%s: done, skipped%s" % (head, "".join(
+          "\n    note: %s trained with another spec than this launch asks (%s); use a new "
+          "--root to train that one" % (w, c) for w, c in changed)))
       return "skipped"
     problems = sweeps.check_run(run, representation_root, check_files=not dry_run)
+    for w, c in changed:
+      problems.append("%s has a checkpoint of another spec than this launch asks (%s), which a "
+                      "resume would ignore: use a new --root (or remove the workdir) to train "
+                      "with these flags, or launch with the ones it was started with to resume "
+                      "it" % (w, c))
     if any(done):
       problems.append("seeds %s are done and %s are not: a population job trains its seeds "
                       "together; finish them without --population"
@@ -182,7 +275,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     if problems:
       error = {"reason": "cannot run: " + "; ".join(problems)}
     else:
-      resuming = os.path.exists(os.path.join(workdirs[0], "checkpoints"))
+      resuming = all(has_checkpoint(w) for w in workdirs)
       out("%s: %s" % (head, "resuming" if resuming else "starting"))
       for w in workdirs:
         os.makedirs(w, exist_ok=True)
@@ -210,10 +303,13 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
         return "incomplete"
       error = {"reason": "train_agent exit code %d" % proc.returncode,
                "stderr_tail": proc.stderr[-2000:]}
+      message = last_error(proc.stderr)
+      if message:
+        error["reason"] += ": " + message
     error.update({"workdirs": workdirs, "flags": argv,
                   "time": time.strftime("%Y-%m-%d %H:%M:%S")})
     record_failure(key, error)
-    out("%s: FAILED (%s), see %s" % (head, error["reason"].splitlines()[0][:200], failed_path))
+    out("%s: FAILED (%s), see %s" % (head, error["reason"].splitlines()[0][:1000], failed_path))
     if stop_on_error:
       stop.set()
     return "failed"
@@ -282,6 +378,8 @@ def main(argv):
     return 0
   if not FLAGS.sweep:
     raise app.UsageError("--sweep is required (or --list)")
+  if FLAGS.seeds < 1:
+    raise app.UsageError("--seeds must be >= 1 (seeds 0 .. N-1 per run), got %d" % FLAGS.seeds)
   try:
     sweeps.resolve(FLAGS.sweep, extra)
   except ValueError as e:

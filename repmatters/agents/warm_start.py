@@ -14,9 +14,12 @@ fresh optimiser moments, empty replay and new episodes.
   apply(state, path) -> state, meta  a fresh TrainState with the warm start's values
 """
 
+import contextlib
 import json
+import logging
 import os
-from typing import Any, Dict, Sequence, Tuple
+import zipfile
+from typing import Any, Dict, Iterator, Sequence, Tuple
 
 import jax
 import jax.numpy as jnp
@@ -62,6 +65,31 @@ def _half_if_exact_enough(x: np.ndarray) -> np.ndarray:
   return x.astype(np.float16)
 
 
+class _DropMessage(logging.Filter):
+  """Drops log records whose message template starts with `prefix`."""
+
+  def __init__(self, prefix: str):
+    super().__init__()
+    self.prefix = prefix
+
+  def filter(self, record: logging.LogRecord) -> bool:
+    return not str(record.msg).startswith(self.prefix)
+
+
+@contextlib.contextmanager
+def _no_item_metadata_warning() -> Iterator[None]:
+  """Hides orbax's 'Metadata file does not exist' warning while a checkpoint item is read on
+  its own (Checkpointer.restore_raw): the composite checkpoint keeps that file a level up, at
+  the step, so its absence in the item's folder is expected."""
+  logger = logging.getLogger("absl")  # where orbax logs
+  drop = _DropMessage("Metadata file does not exist")
+  logger.addFilter(drop)
+  try:
+    yield
+  finally:
+    logger.removeFilter(drop)
+
+
 def export(workdir: str, path: str) -> Dict[str, Any]:
   """Writes the warm start of `workdir`'s newest checkpoint to `path` (.npz); returns its meta."""
   directory = os.path.join(workdir, "checkpoints")
@@ -72,7 +100,8 @@ def export(workdir: str, path: str) -> Dict[str, Any]:
     step = ckpt.latest_step()
     if step is None:
       raise FileNotFoundError("no checkpoint under %s" % directory)
-    raw = ckpt.restore_raw("state", step)
+    with _no_item_metadata_warning():
+      raw = ckpt.restore_raw("state", step)
     meta = ckpt.read_meta(step)
   finally:
     ckpt.close()
@@ -97,12 +126,26 @@ def export(workdir: str, path: str) -> Dict[str, Any]:
 
 
 def read(path: str) -> Tuple[Dict[str, np.ndarray], Dict[str, Any]]:
-  """The arrays (by '/'-joined leaf path) and the meta of a warm start."""
-  with np.load(path, allow_pickle=False) as f:
-    arrays = {k: f[k] for k in f.files if k != _META}
+  """The arrays (by '/'-joined leaf path) and the meta of a warm start; ValueError for a file
+  that is not one (a warm start is the .npz that experiments/export_warm_start.py writes)."""
+  not_one = ("%s is not a warm start: --warm_start takes the .npz that "
+             "experiments/export_warm_start.py writes" % path)
+  try:
+    loaded = np.load(path, allow_pickle=False)
+  except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+    if isinstance(e, FileNotFoundError):
+      raise
+    raise ValueError(not_one) from e  # (numpy's words, about pickles, would mislead)
+  if not isinstance(loaded, np.lib.npyio.NpzFile):  # a .npy file: one array
+    raise ValueError("%s (it holds a single array)" % not_one)
+  with loaded as f:
     if _META not in f.files:
-      raise ValueError("%s is not a warm start (no %s)" % (path, _META))
-    meta = json.loads(str(f[_META]))
+      raise ValueError("%s (no %s entry)" % (not_one, _META))
+    try:
+      arrays = {k: f[k] for k in f.files if k != _META}
+      meta = json.loads(str(f[_META]))
+    except (ValueError, OSError, zipfile.BadZipFile) as e:
+      raise ValueError("%s (%s)" % (not_one, e)) from e
   if meta.get("format") != FORMAT:
     raise ValueError("%s: warm start format %r, this code reads %d"
                      % (path, meta.get("format"), FORMAT))

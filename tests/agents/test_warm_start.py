@@ -118,3 +118,32 @@ def test_run_training_starts_a_new_workdir_from_a_warm_start(tmp_path):
   with pytest.raises(FileNotFoundError):
     runner.run_training(spec, str(tmp_path / "third"), per_chunk, progress=False,
                         warm_start=str(tmp_path / "missing.npz"))
+
+
+def test_read_refuses_a_file_that_is_not_a_warm_start(trained, tmp_path):
+  _, _, path, _ = trained
+  spec = tmp_path / "experiment.json"
+  spec.write_text('{"task": "point_mass"}')
+  single = tmp_path / "one.npy"
+  np.save(single, np.zeros(3))
+  other = tmp_path / "other.npz"
+  np.savez(other, x=np.zeros(3))
+  for bad in (spec, single, other):
+    with pytest.raises(ValueError, match="is not a warm start: --warm_start takes the .npz "
+                       "that experiments/export_warm_start.py writes"):
+      warm_start.read(str(bad))
+  with pytest.raises(FileNotFoundError):
+    warm_start.read(str(tmp_path / "missing.npz"))
+  assert warm_start.read(path)[1]["format"] == warm_start.FORMAT
+
+
+def test_export_logs_no_metadata_warning(trained, tmp_path, caplog):
+  """Reading the state item on its own has no item metadata file, as expected: no warning."""
+  import logging  # pylint: disable=import-outside-toplevel
+  _, _, path, info = trained
+  caplog.set_level(logging.WARNING)
+  warm_start.export(info["source"], str(tmp_path / "again.npz"))
+  assert "Metadata file does not exist" not in caplog.text
+  assert not logging.getLogger("absl").filters or not any(
+      isinstance(f, warm_start._DropMessage)  # pylint: disable=protected-access
+      for f in logging.getLogger("absl").filters)

@@ -9,7 +9,7 @@ from tests.agents.test_end_to_end import ROOT, TINY
 
 
 def test_benchmark_times_each_population_size(tmp_path):
-  out_json = str(tmp_path / "bench.jsonl")
+  out_json = str(tmp_path / "new" / "bench.jsonl")  # a folder made up front
   flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
   env = dict(os.environ, JAX_PLATFORMS="cpu")
   proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1,2",

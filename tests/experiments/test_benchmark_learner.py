@@ -19,7 +19,7 @@ def _run(args):
 
 
 def test_benchmark_learner_times_each_head_count_and_sample_count(tmp_path):
-  out_json = str(tmp_path / "bench.jsonl")
+  out_json = str(tmp_path / "new" / "bench.jsonl")  # a folder made up front
   proc = _run(TINY + ["--num_tasks=0,5", "--num_samples=3,1", "--json_out=" + out_json])
   assert proc.returncode == 0, proc.stderr[-3000:]
   with open(out_json) as f:

@@ -67,3 +67,32 @@ def test_a_slice_draws_only_its_panels():
   assert plot._values(runs, layout.cols, layout.col_values) == ["medium", "small"]
   baselines = [r for r in runs if r.tag["size"] is None]
   assert plot._values(baselines, layout.cols, layout.col_values) == [None]
+
+
+def _plot_binary(*args):
+  return subprocess.run([sys.executable, os.path.join(EXPERIMENTS, "plot.py")] + list(args),
+                        cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+
+
+def test_too_few_points_is_a_usage_error(tmp_path):
+  root = str(tmp_path / "sweeps")
+  _write(os.path.join(root, "toy", "point_mass-uniform", "seed_0", "episodes.csv"),
+         [256, 512], [0, 1])
+  for points in ("0", "1", "-1"):
+    proc = _plot_binary("--sweep=toy", "--root=" + root, "--out=" + str(tmp_path / "x"),
+                        "--points=" + points)
+    assert proc.returncode == 1 and "--points must be >= 2" in proc.stderr, proc.stderr[-500:]
+    assert "Traceback" not in proc.stderr
+
+
+def test_episodes_csv_with_only_its_header_has_no_episodes_yet(tmp_path):
+  root = str(tmp_path / "sweeps")
+  _write(os.path.join(root, "toy", "point_mass-uniform", "seed_0", "episodes.csv"), [], [])
+  proc = _plot_binary("--sweep=toy", "--root=" + root, "--out=" + str(tmp_path / "x"))
+  assert proc.returncode == 1
+  assert "nothing to plot" in proc.stdout and "no episodes yet" in proc.stdout, proc.stdout
+  assert "seed_0" in proc.stdout
+  # A metric no file has is named as such.
+  proc = _plot_binary("--sweep=toy", "--root=" + root, "--out=" + str(tmp_path / "x"),
+                      "--metric=return_nosuch")
+  assert proc.returncode == 1 and "has a 'return_nosuch' column" in proc.stdout, proc.stdout

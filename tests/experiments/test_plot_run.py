@@ -64,3 +64,25 @@ def test_binary_writes_png_and_pdf(tmp_path):
 def test_workdir_without_curves_is_an_error(tmp_path):
   with pytest.raises(ValueError, match="no episodes.csv"):
     plot_run.plot([str(tmp_path)], ["x"], str(tmp_path / "out"))
+
+
+def test_binary_on_a_workdir_without_episodes_says_so(tmp_path):
+  """A launched workdir (experiment.json, episodes.csv with only its header): a message naming
+  it and exit code 1, not a traceback; beside a workdir with curves it is left out."""
+  w = tmp_path / "launched"
+  w.mkdir()
+  (w / "experiment.json").write_text(json.dumps({"task": "lift", "inputs": "state"}))
+  (w / "episodes.csv").write_text("env_steps,wall_clock_s,episodes,success,success_any\n")
+  out = str(tmp_path / "fig" / "curves")
+  run = lambda workdirs: subprocess.run(
+      [sys.executable, os.path.join(EXPERIMENTS, "plot_run.py"), "--workdirs=" + workdirs,
+       f"--out={out}"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+  res = run(str(w))
+  assert res.returncode == 1 and "Traceback" not in res.stderr, res.stderr[-2000:]
+  assert "nothing to plot: %s has no episodes yet" % w in res.stdout, res.stdout
+  assert not os.path.exists(out + ".png")
+  (w / "episodes.csv").unlink()
+  assert "%s has no episodes yet" % w in run(str(w)).stdout
+  res = run("%s,%s" % (_workdir(tmp_path), w))
+  assert res.returncode == 0 and "left out: %s has no episodes yet" % w in res.stdout
+  assert os.path.exists(out + ".png")

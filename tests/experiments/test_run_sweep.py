@@ -4,6 +4,7 @@ import csv
 import json
 import os
 import subprocess
+import sys
 
 import pytest
 
@@ -34,6 +35,14 @@ def test_toy_sweep_finishes_resumes_and_skips(tmp_path, monkeypatch):
   assert result["incomplete"] == ["point_mass-uniform/seed_0"] and not result["done"]
   assert not os.path.exists(os.path.join(uniform, "DONE"))
   assert _steps(uniform) == [256]
+  # A flag the resume would ignore (experiment.json keeps the spec it started with) is refused.
+  lines = []
+  result = run_sweep.run_sweep("toy:uniform", 1, root, extra_flags=["--override=batch_size=16"],
+                               launcher=_never, out=lines.append)
+  assert result["failed"] == ["point_mass-uniform/seed_0"]
+  assert "--override adds ['batch_size=16']" in lines[1] and "new --root" in lines[1]
+  assert not os.path.exists(os.path.join(uniform, "DONE"))
+  os.remove(os.path.join(root, "toy", "failed.json"))
 
   # The whole sweep: the interrupted run resumes, the other starts; both finish.
   result = run_sweep.run_sweep("toy", 1, root)
@@ -214,3 +223,84 @@ def test_last_summary_skips_what_libraries_print_before_it():
   assert run_sweep.last_summary(stdout) == {"env_steps": 512, "nested": {"a": 1}}
   assert run_sweep.last_summary(json.dumps({"env_steps": 1})) == {"env_steps": 1}
   assert run_sweep.last_summary("no summary, the run failed\n") is None
+
+
+def _checkpointed(root, argv_extra=(), step="256"):
+  """The toy uniform run's seed_0 workdir with a checkpoint folder (`step`: a saved step's;
+  None: empty) and the experiment.json train_agent would record for argv + argv_extra."""
+  _, runs = run_sweep.sweeps.resolve("toy:uniform")
+  workdir = os.path.join(root, "toy", runs[0].name, "seed_0")
+  argv = runs[0].train_flags(0, run_sweep.sweeps.toy.BUDGET, workdir) + list(argv_extra)
+  from repmatters.agents import experiment  # pylint: disable=import-outside-toplevel
+  experiment.write_spec(workdir, run_sweep.launch_spec(argv, 0))
+  os.makedirs(os.path.join(workdir, "checkpoints", *([step] if step else [])))
+  return workdir
+
+
+def test_a_resume_that_would_ignore_new_flags_is_refused(tmp_path):
+  root = str(tmp_path)
+  workdir = _checkpointed(root)
+  # The same spec (other flags, e.g. --stop_after_s, are each launch's own) resumes.
+  launcher, calls = _fake([0], 100)
+  lines = []
+  result = run_sweep.run_sweep("toy:uniform", 1, root, extra_flags=["--stop_after_s=5"],
+                               launcher=launcher, out=lines.append)
+  assert len(calls) == 1 and result["incomplete"] and lines[1].endswith(": resuming")
+  # Another config override, another env count: nothing launched, nothing recorded as applied.
+  for kwargs, change in (({"extra_flags": ["--override=batch_size=16"]},
+                          "--override adds ['batch_size=16']"),
+                         ({"num_envs": 16}, "--num_envs=16 (it was started with 8)")):
+    lines = []
+    result = run_sweep.run_sweep("toy:uniform", 1, root, launcher=_never, out=lines.append,
+                                 **kwargs)
+    assert result["failed"] == ["point_mass-uniform/seed_0"], lines
+    assert "FAILED (cannot run: %s has a checkpoint of another spec" % workdir in lines[1]
+    assert change in lines[1] and "use a new --root" in lines[1]
+    with open(os.path.join(root, "toy", "failed.json")) as f:
+      assert change in json.load(f)["point_mass-uniform/seed_0"]["reason"]
+  assert not os.path.exists(os.path.join(workdir, "DONE"))
+  # A finished run is still skipped, with a note that it trained with another spec.
+  with open(os.path.join(workdir, "DONE"), "w") as f:
+    json.dump({"summary": {"env_steps": TOY_STEPS}}, f)
+  lines = []
+  result = run_sweep.run_sweep("toy:uniform", 1, root, extra_flags=["--override=batch_size=16"],
+                               launcher=_never, out=lines.append)
+  assert result["skipped"] and "done, skipped" in lines[1] and "batch_size=16" in lines[1]
+
+
+def test_an_empty_checkpoints_folder_starts_afresh(tmp_path):
+  root = str(tmp_path)
+  _checkpointed(root, step=None)
+  launcher, calls = _fake([0], 100)
+  lines = []
+  run_sweep.run_sweep("toy:uniform", 1, root, extra_flags=["--override=batch_size=16"],
+                      launcher=launcher, out=lines.append)
+  assert len(calls) == 1 and lines[1].endswith(": starting"), lines
+
+
+def test_a_failed_run_prints_its_error_line(tmp_path):
+  stderr = ("Traceback (most recent call last):\n  File \"config.py\", line 148\n"
+            "ValueError: unknown config field 'nosuch'\nW1220 orbax: a warning at exit\n")
+
+  def launcher(argv, log_path, env=None):
+    return subprocess.CompletedProcess(argv, 1, stdout="", stderr=stderr)
+
+  lines = []
+  run_sweep.run_sweep("toy:uniform", 1, str(tmp_path), launcher=launcher, out=lines.append)
+  assert "FAILED (train_agent exit code 1: ValueError: unknown config field 'nosuch')" in lines[2]
+  # An absl usage error ends with its message; a flag parsing error's is the FATAL line.
+  assert run_sweep.last_error("usage text\n\n--num_seeds must be >= 1, got 0\n") == \
+      "--num_seeds must be >= 1, got 0"
+  assert run_sweep.last_error("FATAL Flags parsing error: flag --num_envs=abc\n"
+                              "Pass --helpshort or --helpfull to see help on flags.\n") == \
+      "FATAL Flags parsing error: flag --num_envs=abc"
+
+
+def test_no_seeds_is_a_usage_error(tmp_path):
+  with pytest.raises(ValueError, match="seeds must be >= 1"):
+    run_sweep.run_sweep("toy", 0, str(tmp_path), launcher=_never)
+  from tests.experiments._load import EXPERIMENTS, ROOT  # pylint: disable=import-outside-toplevel
+  res = subprocess.run([sys.executable, os.path.join(EXPERIMENTS, "run_sweep.py"), "--sweep=toy",
+                        "--seeds=0", "--root=%s" % tmp_path], cwd=ROOT, capture_output=True,
+                       text=True, timeout=120)
+  assert res.returncode == 1 and "--seeds must be >= 1" in res.stderr + res.stdout

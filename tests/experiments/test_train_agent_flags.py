@@ -21,3 +21,31 @@ def test_a_workdir_template_with_an_unknown_field_is_a_usage_error(tmp_path):
   assert ("--workdir='runs/x_{sed}': its {fields} may be only {task}, {inputs}, {scheduler} and "
           "{seed} (KeyError: 'sed')") in proc.stderr
   assert not os.path.exists(tmp_path / "runs")
+
+
+SPEC_CHECK = """
+import sys
+from absl import flags
+from tests.experiments._load import load
+train_agent, run_sweep = load("train_agent"), load("run_sweep")
+argv = sys.argv[1:]
+for given in (argv, []):
+  flags.FLAGS.unparse_flags()
+  flags.FLAGS(["train_agent"] + given + ["--seed=3"])
+  ours, sweeps = train_agent.spec_from_flags().to_dict(), run_sweep.launch_spec(given, 3).to_dict()
+  assert ours == sweeps, {k: (ours[k], sweeps[k]) for k in ours if ours[k] != sweeps[k]}
+print("same")
+"""
+
+
+def test_run_sweep_reads_the_spec_train_agent_builds():
+  # run_sweep compares a workdir's experiment.json with the spec its flags would make; it must
+  # build that spec as train_agent does, defaults included.
+  argv = ["--task=push", "--inputs=monet", "--representation_dir=/r", "--representation_size=16",
+          "--num_envs=64", "--override=batch_size=16", "--override=eval_envs=4",
+          "--env_override=impratio=2", "--cameras=front_left,back_left", "--image_size=32",
+          "--episode_length=100", "--aux_tasks=none", "--scheduler=uniform", "--physics=jax"]
+  env = dict(os.environ, XLA_FLAGS="--xla_cpu_use_fusion_emitters=false", JAX_PLATFORMS="cpu")
+  proc = subprocess.run([sys.executable, "-c", SPEC_CHECK] + argv, cwd=ROOT, env=env,
+                        capture_output=True, text=True, timeout=300)
+  assert proc.returncode == 0 and proc.stdout.strip() == "same", proc.stderr[-2000:]
