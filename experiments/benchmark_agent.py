@@ -12,7 +12,6 @@ checkpoints, no logging: the figures are the program's own.
 import repmatters  # noqa: F401  (sets XLA_FLAGS before jax is imported)
 
 import json
-import os
 import time
 
 from absl import app, flags
@@ -20,6 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from repmatters import device_memory
+from repmatters import output_paths
 from repmatters.agents import experiment
 from repmatters.agents import population
 from repmatters.agents import train as train_lib
@@ -34,22 +34,6 @@ _EPISODE_LENGTH = flags.DEFINE_integer("episode_length", 0, "episode length (0: 
 _PHYSICS = flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
                              "MJX backend (auto: MuJoCo Warp on a GPU where warp-lang imports)")
 _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
-
-
-def make_json_out_folder(path: str, flag: str = "--json_out") -> None:
-  """Makes the folder of `path` (the flag's file) before anything is measured, so that a bad
-  path fails now rather than after the work."""
-  if not path:
-    return
-  if os.path.isdir(path):
-    raise app.UsageError("%s=%s is a directory: give a file path" % (flag, path))
-  folder = os.path.dirname(os.path.abspath(path))
-  try:
-    os.makedirs(folder, exist_ok=True)
-  except OSError as e:
-    raise app.UsageError("%s=%s: cannot make its folder %s (%s)" % (flag, path, folder, e)) from e
-  if not os.access(folder, os.W_OK):
-    raise app.UsageError("%s=%s: folder %s is not writable" % (flag, path, folder))
 
 
 def measure(trainer, size: int, chunks: int) -> dict:
@@ -101,7 +85,7 @@ def main(_):
     raise app.UsageError("--num_seeds values must be >= 1, got %s" % sizes)
   if _CHUNKS.value < 1:
     raise app.UsageError("--chunks must be >= 1, got %d" % _CHUNKS.value)
-  make_json_out_folder(_JSON.value)
+  output_paths.make_json_out_folder(_JSON.value)
   spec = experiment.Spec(task=_TASK.value, num_envs=_NUM_ENVS.value,
                          episode_length=_EPISODE_LENGTH.value, overrides=list(_OVERRIDE.value),
                          physics=_PHYSICS.value)

@@ -10,13 +10,13 @@ timed runs of a jitted `lax.scan` over `--steps` steps.
 import repmatters  # noqa: F401  (sets XLA_FLAGS before jax is imported)
 
 import json
-import os
 import time
 
 from absl import app, flags
 import jax
 import jax.numpy as jnp
 
+from repmatters import output_paths
 from repmatters import sim
 
 _TASK = flags.DEFINE_enum("task", "lift", list(sim.TASK_DOMAINS), "task domain")
@@ -30,27 +30,11 @@ _IMPRATIO = flags.DEFINE_float("impratio", None, "override the contacts' imprati
 _JSON = flags.DEFINE_string("json_out", None, "append the result as a JSON line to this file")
 
 
-def make_json_out_folder(path: str, flag: str = "--json_out") -> None:
-  """Makes the folder of `path` (the flag's file) before anything is measured, so that a bad
-  path fails now rather than after the work."""
-  if not path:
-    return
-  if os.path.isdir(path):
-    raise app.UsageError("%s=%s is a directory: give a file path" % (flag, path))
-  folder = os.path.dirname(os.path.abspath(path))
-  try:
-    os.makedirs(folder, exist_ok=True)
-  except OSError as e:
-    raise app.UsageError("%s=%s: cannot make its folder %s (%s)" % (flag, path, folder, e)) from e
-  if not os.access(folder, os.W_OK):
-    raise app.UsageError("%s=%s: folder %s is not writable" % (flag, path, folder))
-
-
 def main(_):
   for flag in (_NUM_ENVS, _STEPS, _REPEATS):
     if flag.value < 1:
       raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
-  make_json_out_folder(_JSON.value)
+  output_paths.make_json_out_folder(_JSON.value)
   overrides = {}
   if _TIMESTEP.value:
     overrides["timestep"] = _TIMESTEP.value

@@ -14,7 +14,6 @@ import repmatters  # noqa: F401  (sets XLA_FLAGS before jax is imported)
 
 import itertools
 import json
-import os
 import time
 
 from absl import app, flags
@@ -22,6 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from repmatters import device_memory
+from repmatters import output_paths
 from repmatters.agents import experiment
 from repmatters.agents import learner as learner_lib
 
@@ -33,22 +33,6 @@ _UPDATES = flags.DEFINE_integer("updates_per_call", 32, "updates per jitted call
 _CALLS = flags.DEFINE_integer("calls", 5, "timed calls per row (after one warm-up call)")
 _OVERRIDE = flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
 _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
-
-
-def make_json_out_folder(path: str, flag: str = "--json_out") -> None:
-  """Makes the folder of `path` (the flag's file) before anything is measured, so that a bad
-  path fails now rather than after the work."""
-  if not path:
-    return
-  if os.path.isdir(path):
-    raise app.UsageError("%s=%s is a directory: give a file path" % (flag, path))
-  folder = os.path.dirname(os.path.abspath(path))
-  try:
-    os.makedirs(folder, exist_ok=True)
-  except OSError as e:
-    raise app.UsageError("%s=%s: cannot make its folder %s (%s)" % (flag, path, folder, e)) from e
-  if not os.access(folder, os.W_OK):
-    raise app.UsageError("%s=%s: folder %s is not writable" % (flag, path, folder))
 
 
 def random_batch(key, example_obs, batch_size: int, length: int, num_tasks: int,
@@ -111,7 +95,7 @@ def main(_):
   for flag in (_UPDATES, _CALLS):
     if flag.value < 1:
       raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
-  make_json_out_folder(_JSON.value)
+  output_paths.make_json_out_folder(_JSON.value)
   spec = experiment.Spec(task=_TASK.value, overrides=list(_OVERRIDE.value), physics="jax")
   config, env, inputs = experiment.build(spec)
   # Shapes only: nothing of the env runs.

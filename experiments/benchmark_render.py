@@ -20,7 +20,6 @@ one-line summary; --json_out appends the numbers as one JSON line.
 import repmatters  # noqa: F401  (sets XLA flags before jax)
 
 import json
-import os
 import time
 
 from absl import app
@@ -29,6 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from repmatters import device_memory
+from repmatters import output_paths
 from repmatters import render
 from repmatters import sim
 from repmatters.sim import scene
@@ -47,22 +47,6 @@ _IMPL = flags.DEFINE_enum("impl", "auto", ["auto", "jax", "warp"], "physics impl
 _PHYSICS = flags.DEFINE_bool("physics", True, "also time physics + rendering")
 _SEED = flags.DEFINE_integer("seed", 0, "random seed")
 _JSON_OUT = flags.DEFINE_string("json_out", "", "append one JSON line of results to this file")
-
-
-def make_json_out_folder(path: str, flag: str = "--json_out") -> None:
-  """Makes the folder of `path` (the flag's file) before anything is measured, so that a bad
-  path fails now rather than after the work."""
-  if not path:
-    return
-  if os.path.isdir(path):
-    raise app.UsageError("%s=%s is a directory: give a file path" % (flag, path))
-  folder = os.path.dirname(os.path.abspath(path))
-  try:
-    os.makedirs(folder, exist_ok=True)
-  except OSError as e:
-    raise app.UsageError("%s=%s: cannot make its folder %s (%s)" % (flag, path, folder, e)) from e
-  if not os.access(folder, os.W_OK):
-    raise app.UsageError("%s=%s: folder %s is not writable" % (flag, path, folder))
 
 
 def _camera_names():
@@ -115,7 +99,7 @@ def main(argv):
   for flag in (_NUM_ENVS, _IMAGE_SIZE, _STEPS, _REPEATS):
     if flag.value < 1:
       raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
-  make_json_out_folder(_JSON_OUT.value)
+  output_paths.make_json_out_folder(_JSON_OUT.value)
   n, size = _NUM_ENVS.value, _IMAGE_SIZE.value
   cams = _camera_names()
   chunk = _CHUNK.value

@@ -7,14 +7,7 @@ import pytest
 
 from repmatters.agents import experiment
 from repmatters.agents import inputs as inputs_lib
-from tests.representations.test_load_checks import save_tiny_checkpoint
-
-
-@pytest.fixture(scope="module")
-def checkpoint16(tmp_path_factory):
-  workdir = str(tmp_path_factory.mktemp("vae16"))
-  save_tiny_checkpoint(workdir, 16)
-  return workdir
+from tests.representations.test_load_checks import checkpoint16  # noqa: F401 (a fixture)
 
 
 def _observe(spec):
