@@ -13,7 +13,6 @@ sets sim config fields (e.g. impratio=1). States of env 0 are kept and re-render
 import repmatters  # noqa: F401  (sets XLA_FLAGS before jax is imported)
 
 import json
-import os
 import time
 
 from absl import app, flags
@@ -22,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
+from repmatters import output_paths
 from repmatters import sim
 from repmatters.sim import expert
 
@@ -104,6 +104,12 @@ def check_flags():
     if name in overrides:
       raise app.UsageError("--env_override=%s=...: rollout sets %s from %s; use that flag"
                            % (name, name, flag))
+  try:
+    gifs = [_GIF.value.format(task=t) for t in _TASKS.value] if _GIF.value else []
+  except (KeyError, IndexError, ValueError) as e:
+    raise app.UsageError("--gif=%r: its only {field} is {task} (%s)" % (_GIF.value, e)) from None
+  for path, flag in [(_JSON.value, "--json_out")] + [(g, "--gif") for g in gifs]:
+    output_paths.make_json_out_folder(path, flag)
   return overrides
 
 
@@ -145,7 +151,6 @@ def main(_):
         print("  no GIF (renderer unavailable: %s)" % e)
   print(json.dumps(results))
   if _JSON.value:
-    os.makedirs(os.path.dirname(_JSON.value) or ".", exist_ok=True)
     with open(_JSON.value, "w") as f:
       json.dump(results, f, indent=2)
 

@@ -20,6 +20,8 @@ CHEAP = ["--num_envs=1", "--episode_length=1", "--chunk=1", "--gif="]
     (["--env_override=impl=jax"], "rollout sets impl from --impl"),
     (["--env_override=nosuch=1"], "--env_override: unknown env config key 'nosuch'"),
     (["--tasks=lift,nosuch"], "--tasks: unknown task(s) ['nosuch']; choose from lift, push, stack"),
+    (["--gif=runs/{domain}.gif"], "--gif='runs/{domain}.gif': its only {field} is {task}"),
+    (["--json_out=" + ROOT], "--json_out=%s is a directory: give a file path" % ROOT),
 ])
 def test_bad_flags_are_usage_errors(args, message):
   proc = subprocess.run([sys.executable, os.path.join("experiments", "rollout.py")] + CHEAP + args,
