@@ -69,6 +69,18 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
   return out
 
 
+def _has_checkpoint(workdir: str) -> bool:
+  """Whether `workdir` holds a saved step (looked up without creating its checkpoint folder)."""
+  directory = os.path.join(workdir, CHECKPOINT_DIR)
+  if not os.path.isdir(directory):
+    return False
+  checkpointer = Checkpointer(directory)
+  try:
+    return checkpointer.latest_step() is not None
+  finally:
+    checkpointer.close()
+
+
 def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, Any]]:
   """The checkpointed TrainState; if only its env state differs in structure from this
   program's (another physics backend), everything else is restored and the envs start new
@@ -132,11 +144,12 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     raise ValueError("checkpoint_every_s=%s must be > 0" % checkpoint_every_s)
   if size == 1:
     sharding.resolve_num_devices(num_devices)  # more devices than there are fails here
+  elif num_devices not in (None, 0, 1):
+    raise ValueError("a population (%d workdirs) runs on one device, got num_devices=%d"
+                     % (size, num_devices))
   experiment.check(spec)  # a bad backend or override fails before anything is written
   specs = [dataclasses.replace(spec, seed=spec.seed + k) for k in range(size)]
-  checkpointers = [Checkpointer(os.path.join(w, CHECKPOINT_DIR), save_replay=save_replay)
-                   for w in workdirs]
-  have = [c.latest_step() is not None for c in checkpointers]
+  have = [_has_checkpoint(w) for w in workdirs]
   for k, w in enumerate(workdirs):
     stored = experiment.read_spec(w)
     if stored is not None:  # the physics backend is this launch's choice, not the workdir's
@@ -153,12 +166,13 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
         logging.warning("workdir %s was started with %s; resuming with that spec (ignoring %s)",
                         w, stored.to_dict(), specs[k].to_dict())
         specs[k] = stored
-    experiment.write_spec(w, specs[k])
+  # Built before the workdirs record anything: a missing representation checkpoint leaves none.
   config, env, inputs = experiment.build(specs[0])
+  for w, member_spec in zip(workdirs, specs):
+    experiment.write_spec(w, member_spec)
+  checkpointers = [Checkpointer(os.path.join(w, CHECKPOINT_DIR), save_replay=save_replay)
+                   for w in workdirs]
   if size > 1:
-    if num_devices not in (None, 0, 1):
-      raise ValueError("a population (%d workdirs) runs on one device, got num_devices=%d"
-                       % (size, num_devices))
     num_devices = 1
     single = train_lib.make_train(config, env, inputs)
     trainer = population.make_population(single, size)

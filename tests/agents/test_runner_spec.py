@@ -96,3 +96,12 @@ def test_evaluation_checks_its_envs_first_and_makes_its_output_folder(tmp_path):
   output = str(tmp_path / "new" / "folder" / "eval.json")
   out = runner.run_evaluation(workdir, num_envs=2, all_tasks=False, output=output)
   assert out["json"] == output and os.path.isfile(output)
+
+
+def test_a_missing_representation_checkpoint_leaves_no_workdir(tmp_path):
+  workdir = str(tmp_path / "run")
+  spec = dataclasses.replace(SPEC, inputs="beta_vae_entangled",
+                             representation_dir=str(tmp_path / "typo"))
+  with pytest.raises(FileNotFoundError, match="no checkpoint under"):
+    runner.run_training(spec, workdir, PER_CHUNK, progress=False)
+  assert not os.path.exists(workdir) and not os.path.exists(tmp_path / "typo")
