@@ -85,7 +85,7 @@ def main(_):
     raise app.UsageError("--num_seeds values must be >= 1, got %s" % sizes)
   if _CHUNKS.value < 1:
     raise app.UsageError("--chunks must be >= 1, got %d" % _CHUNKS.value)
-  output_paths.make_json_out_folder(_JSON.value)
+  output_paths.make_folder_for(_JSON.value)
   spec = experiment.Spec(task=_TASK.value, num_envs=_NUM_ENVS.value,
                          episode_length=_EPISODE_LENGTH.value, overrides=list(_OVERRIDE.value),
                          physics=_PHYSICS.value)

@@ -34,7 +34,7 @@ def main(_):
   for flag in (_NUM_ENVS, _STEPS, _REPEATS):
     if flag.value < 1:
       raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
-  output_paths.make_json_out_folder(_JSON.value)
+  output_paths.make_folder_for(_JSON.value)
   overrides = {}
   if _TIMESTEP.value:
     overrides["timestep"] = _TIMESTEP.value

@@ -95,7 +95,7 @@ def main(_):
   for flag in (_UPDATES, _CALLS):
     if flag.value < 1:
       raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
-  output_paths.make_json_out_folder(_JSON.value)
+  output_paths.make_folder_for(_JSON.value)
   spec = experiment.Spec(task=_TASK.value, overrides=list(_OVERRIDE.value), physics="jax")
   config, env, inputs = experiment.build(spec)
   # Shapes only: nothing of the env runs.

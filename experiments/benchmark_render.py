@@ -99,7 +99,7 @@ def main(argv):
   for flag in (_NUM_ENVS, _IMAGE_SIZE, _STEPS, _REPEATS):
     if flag.value < 1:
       raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
-  output_paths.make_json_out_folder(_JSON_OUT.value)
+  output_paths.make_folder_for(_JSON_OUT.value)
   n, size = _NUM_ENVS.value, _IMAGE_SIZE.value
   cams = _camera_names()
   chunk = _CHUNK.value

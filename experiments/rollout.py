@@ -109,7 +109,7 @@ def check_flags():
   except (KeyError, IndexError, ValueError) as e:
     raise app.UsageError("--gif=%r: its only {field} is {task} (%s)" % (_GIF.value, e)) from None
   for path, flag in [(_JSON.value, "--json_out")] + [(g, "--gif") for g in gifs]:
-    output_paths.make_json_out_folder(path, flag)
+    output_paths.make_folder_for(path, flag)
   return overrides
 
 

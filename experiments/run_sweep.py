@@ -76,12 +76,9 @@ def launch(argv: Sequence[str], log_path: str,
 
 
 def has_checkpoint(workdir: str) -> bool:
-  """Whether workdir/checkpoints holds a saved step (orbax's <step> folders), i.e. train_agent
-  would resume there."""
-  directory = os.path.join(workdir, "checkpoints")
-  return os.path.isdir(directory) and any(
-      name.isdigit() and os.path.isdir(os.path.join(directory, name))
-      for name in os.listdir(directory))
+  """Whether train_agent would resume in `workdir` (runner.has_checkpoint)."""
+  from repmatters.agents import runner  # pylint: disable=g-import-not-at-top
+  return runner.has_checkpoint(workdir)
 
 
 # train_agent's multi-string flags of spec fields (repmatters.agents.experiment.Spec); its other

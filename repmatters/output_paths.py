@@ -5,8 +5,8 @@ import os
 from absl import app
 
 
-def make_json_out_folder(path: str, flag: str = "--json_out") -> None:
-  """Makes the folder of `path` (the flag's file) before anything is measured, so that a bad
+def make_folder_for(path: str, flag: str = "--json_out") -> None:
+  """Makes the folder of `path` (the flag's file) before any work, so that a bad
   path fails now rather than after the work; app.UsageError naming the flag otherwise."""
   if not path:
     return

@@ -2,11 +2,13 @@
 
 Orbax logs each save's steps (array transfers, metadata, atomic renames) at INFO through absl's
 logger, which our binaries show at INFO for their own messages. `hide_library_info()` drops the
-INFO (and DEBUG) records of the named libraries there and keeps their warnings and errors.
+INFO (and DEBUG) records of the named libraries there and keeps their warnings and errors;
+`hidden_messages(prefix)` drops, while it lasts, the records of one message known to be harmless.
 """
 
+import contextlib
 import logging
-from typing import Sequence
+from typing import Iterator, Sequence
 
 LIBRARIES = ("orbax",)
 
@@ -30,3 +32,27 @@ def hide_library_info(libraries: Sequence[str] = LIBRARIES) -> None:
   logger = logging.getLogger("absl")
   if not any(isinstance(f, DropLibraryInfo) for f in logger.filters):
     logger.addFilter(DropLibraryInfo(libraries))
+
+
+class DropMessage(logging.Filter):
+  """Drops log records whose message template starts with `prefix`."""
+
+  def __init__(self, prefix: str):
+    super().__init__()
+    self.prefix = prefix
+
+  def filter(self, record: logging.LogRecord) -> bool:
+    return not str(record.msg).startswith(self.prefix)
+
+
+@contextlib.contextmanager
+def hidden_messages(prefix: str) -> Iterator[None]:
+  """Drops absl-logger records (where orbax logs) whose message starts with `prefix`, at any
+  level, inside the `with` block only."""
+  logger = logging.getLogger("absl")
+  drop = DropMessage(prefix)
+  logger.addFilter(drop)
+  try:
+    yield
+  finally:
+    logger.removeFilter(drop)

@@ -99,10 +99,10 @@ class Config:
     for name in _POSITIVE:
       if not getattr(self, name) > 0:
         bad.append("%s=%r must be > 0" % (name, getattr(self, name)))
-    for name, low, high in _UNIT_RANGES:
-      value = getattr(self, name)
-      if not (low(value) and value <= 1):
-        bad.append("%s=%r must lie in %s 1]" % (name, value, high))
+    for name in _UNIT_OPEN + _UNIT_CLOSED:
+      value, closed = getattr(self, name), name in _UNIT_CLOSED
+      if not ((value >= 0 if closed else value > 0) and value <= 1):
+        bad.append("%s=%r must lie in %s0, 1]" % (name, value, "[" if closed else "("))
     for name, choices in _CHOICES.items():
       if getattr(self, name) not in choices:
         bad.append("%s=%r must be one of %s" % (name, getattr(self, name), ", ".join(choices)))
@@ -131,11 +131,10 @@ _AT_LEAST_ONE = ("policy_torso_size", "policy_head_size", "critic_torso_size", "
                  "scheduler_max_table_entries", "eval_envs")
 _POSITIVE = ("init_std", "min_std", "epsilon", "epsilon_mean", "epsilon_stddev", "learning_rate",
              "dual_learning_rate", "max_grad_norm", "scheduler_temperature")
-_UNIT_RANGES = (  # (field, lower test, its interval's opening): rates, a discount, a fraction
-    ("discount", lambda v: v > 0, "(0,"), ("retrace_lambda", lambda v: v >= 0, "[0,"),
-    ("scheduler_table_lr", lambda v: v > 0, "(0,"), ("gain_fast_rate", lambda v: v > 0, "(0,"),
-    ("gain_slow_rate", lambda v: v > 0, "(0,"), ("executed_rate", lambda v: v > 0, "(0,"),
-    ("main_task_fraction", lambda v: v >= 0, "[0,"))
+# Rates and a discount in (0, 1]; a trace coefficient and a fraction in [0, 1].
+_UNIT_OPEN = ("discount", "scheduler_table_lr", "gain_fast_rate", "gain_slow_rate",
+              "executed_rate")
+_UNIT_CLOSED = ("retrace_lambda", "main_task_fraction")
 _CHOICES = {"inputs": ("state", "pixels", "embedding"),
             "scheduler": ("uniform", "sacq", "sacq_improved"),
             "sampled_q_dtype": ("float32", "bfloat16")}

@@ -69,16 +69,14 @@ def evaluation_summary(results: Dict[str, Any], task_names: Sequence[str],
   return out
 
 
-def _has_checkpoint(workdir: str) -> bool:
-  """Whether `workdir` holds a saved step (looked up without creating its checkpoint folder)."""
+def has_checkpoint(workdir: str) -> bool:
+  """Whether `workdir` holds a saved step, so that run_training resumes there: an orbax
+  <step> folder under its checkpoint folder (read without creating anything; orbax's unfinished
+  '<step>.orbax-checkpoint-tmp-*' folders do not count)."""
   directory = os.path.join(workdir, CHECKPOINT_DIR)
-  if not os.path.isdir(directory):
-    return False
-  checkpointer = Checkpointer(directory)
-  try:
-    return checkpointer.latest_step() is not None
-  finally:
-    checkpointer.close()
+  return os.path.isdir(directory) and any(
+      name.isdigit() and os.path.isdir(os.path.join(directory, name))
+      for name in os.listdir(directory))
 
 
 def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, Any]]:
@@ -133,13 +131,12 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     raise FileNotFoundError("no warm start file %s" % warm_start)
   if len(set(workdirs)) != size:
     raise ValueError("a population's workdirs must differ, got %s" % workdirs)
-  for name, value in (("total_env_steps", total_env_steps), ("stop_after_s", stop_after_s),
-                      ("eval_every_chunks", eval_every_chunks)):
+  for name, value, zero in (
+      ("total_env_steps", total_env_steps, "only a checkpoint of the initial state"),
+      ("stop_after_s", stop_after_s, "never stop early"),
+      ("eval_every_chunks", eval_every_chunks, "no in-training evaluation")):
     if value < 0:
-      raise ValueError("%s=%s must be >= 0 (0: %s)" % (
-          name, value, {"total_env_steps": "only a checkpoint of the initial state",
-                        "stop_after_s": "never stop early",
-                        "eval_every_chunks": "no in-training evaluation"}[name]))
+      raise ValueError("%s=%s must be >= 0 (0: %s)" % (name, value, zero))
   if not checkpoint_every_s > 0:
     raise ValueError("checkpoint_every_s=%s must be > 0" % checkpoint_every_s)
   if size == 1:
@@ -149,7 +146,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                      % (size, num_devices))
   experiment.check(spec)  # a bad backend or override fails before anything is written
   specs = [dataclasses.replace(spec, seed=spec.seed + k) for k in range(size)]
-  have = [_has_checkpoint(w) for w in workdirs]
+  have = [has_checkpoint(w) for w in workdirs]
   for k, w in enumerate(workdirs):
     stored = experiment.read_spec(w)
     if stored is not None:  # the physics backend is this launch's choice, not the workdir's

@@ -14,17 +14,16 @@ fresh optimiser moments, empty replay and new episodes.
   apply(state, path) -> state, meta  a fresh TrainState with the warm start's values
 """
 
-import contextlib
 import json
-import logging
 import os
 import zipfile
-from typing import Any, Dict, Iterator, Sequence, Tuple
+from typing import Any, Dict, Sequence, Tuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from repmatters import quiet_logs
 from repmatters.agents import checkpoint as checkpoint_lib
 
 FORMAT = 1
@@ -65,31 +64,6 @@ def _half_if_exact_enough(x: np.ndarray) -> np.ndarray:
   return x.astype(np.float16)
 
 
-class _DropMessage(logging.Filter):
-  """Drops log records whose message template starts with `prefix`."""
-
-  def __init__(self, prefix: str):
-    super().__init__()
-    self.prefix = prefix
-
-  def filter(self, record: logging.LogRecord) -> bool:
-    return not str(record.msg).startswith(self.prefix)
-
-
-@contextlib.contextmanager
-def _no_item_metadata_warning() -> Iterator[None]:
-  """Hides orbax's 'Metadata file does not exist' warning while a checkpoint item is read on
-  its own (Checkpointer.restore_raw): the composite checkpoint keeps that file a level up, at
-  the step, so its absence in the item's folder is expected."""
-  logger = logging.getLogger("absl")  # where orbax logs
-  drop = _DropMessage("Metadata file does not exist")
-  logger.addFilter(drop)
-  try:
-    yield
-  finally:
-    logger.removeFilter(drop)
-
-
 def export(workdir: str, path: str) -> Dict[str, Any]:
   """Writes the warm start of `workdir`'s newest checkpoint to `path` (.npz); returns its meta."""
   directory = os.path.join(workdir, "checkpoints")
@@ -100,7 +74,9 @@ def export(workdir: str, path: str) -> Dict[str, Any]:
     step = ckpt.latest_step()
     if step is None:
       raise FileNotFoundError("no checkpoint under %s" % directory)
-    with _no_item_metadata_warning():
+    # Read on its own, the state item has no metadata file (the composite checkpoint keeps it a
+    # level up, at the step), so orbax's warning that it is missing is expected.
+    with quiet_logs.hidden_messages("Metadata file does not exist"):
       raw = ckpt.restore_raw("state", step)
     meta = ckpt.read_meta(step)
   finally:

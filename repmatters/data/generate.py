@@ -352,11 +352,11 @@ def generate(out_dir: str, config: GenerateConfig, *, num_envs: int = 1024, impl
   skipped, repaired = [], {}
   old = (shards.read_manifest(out_dir)
          if os.path.exists(os.path.join(out_dir, shards.MANIFEST)) else None)
-  if old is not None and not old.get("shards") and _config_diff(old["config"],
-                                                                manifest["config"]):
+  diff = _config_diff(old["config"], manifest["config"]) if old is not None else {}
+  if diff and not old.get("shards"):
     # Nothing was finished under the old config (e.g. a run that failed at once): start over.
     log("%s has no finished shard of its earlier config %s; starting over with the requested one"
-        % (out_dir, _config_diff(old["config"], manifest["config"])))
+        % (out_dir, diff))
     old = None
   if old is not None:
     _compatible(old["config"], manifest["config"])
