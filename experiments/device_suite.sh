@@ -318,13 +318,15 @@ if [ -n "${PACK_AT:-}" ]; then
       touch /tmp/pack_at.busy
       echo "== pack at ${t} s" >> "$RUNS/pack_at.log"; run_stage pack >> "$RUNS/pack_at.log" 2>&1
       rm -f /tmp/pack_at.busy
-    done ) &
+    done ) 2>/dev/null &   # (its stderr is the "Terminated" of a sleep that stop_pack_timer ends)
   PACK_AT_PID=$!
 fi
 stop_pack_timer() {   # let a timed pack under way finish; cancel the later ones
   [ -n "${PACK_AT_PID:-}" ] || return 0
   while [ -f /tmp/pack_at.busy ]; do sleep 1; done
-  pkill -P "$PACK_AT_PID" 2>/dev/null; kill "$PACK_AT_PID" 2>/dev/null; PACK_AT_PID=
+  pkill -P "$PACK_AT_PID" 2>/dev/null; kill "$PACK_AT_PID" 2>/dev/null
+  wait "$PACK_AT_PID" 2>/dev/null   # reaped here: no job line for it either
+  PACK_AT_PID=
 }
 # A stage list item "a+b" runs stages a and b at once (their output goes to $RUNS/stage_<x>.log,
 # printed when both are done); items run one after another.

@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 import tarfile
+import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SUITE = os.path.join(ROOT, "experiments", "device_suite.sh")
@@ -187,6 +188,23 @@ def test_timed_packs_return_the_run_while_it_is_still_going(tmp_path):
   assert parts == ["ckpts.tar.gz.partaa"]  # the stale part went
   with tarfile.open(out / "runs.tar.gz") as tar:
     assert "./agent_lift/chunks.csv" in tar.getnames()
+
+
+def test_a_pack_timer_not_yet_due_is_stopped_quietly(tmp_path):
+  # The run ends long before its pack time: the timer is stopped, not waited for, and bash
+  # prints no "Terminated" job line for it (session 25's call 4 log had one).
+  bin_dir = tmp_path / "bin"
+  bin_dir.mkdir()
+  (bin_dir / "python3").write_text("#!/bin/sh\nsleep 1\n")
+  (bin_dir / "python3").chmod(0o755)
+  runs = tmp_path / "visit"
+  start = time.time()
+  proc = _suite(tmp_path, runs, tmp_path / "out", "agents", PACK_AT="120", PACK_EARLY="0",
+                AGENT_EVALS="", TASKS="lift", PATH="%s:%s" % (bin_dir, os.environ["PATH"]))
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert time.time() - start < 60
+  assert "Terminated" not in proc.stdout + proc.stderr, proc.stdout + proc.stderr
+  assert "== pack at" not in (runs / "pack_at.log").read_text()
 
 
 def test_agents_start_new_workdirs_from_warm_starts(tmp_path):
