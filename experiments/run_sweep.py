@@ -9,6 +9,8 @@ Each (run, seed) trains in its own subprocess in <root>/<sweep>/<run>/seed_<k> (
 each still writing its own seed_<k> workdir). A finished run
 gets a DONE file (JSON: flags, budget, final summary) and is skipped later unless the budget
 grew; an interrupted one resumes from its checkpoint (train_agent resumes on the same workdir).
+Ctrl-C (or SIGTERM, which is passed on to the running train_agents) launches no further job:
+the running ones save and stop, and the sweep exits with the signal's code (130 / 143).
 Failures go to <root>/<sweep>/failed.json and the sweep goes on unless --stop_on_error.
 --parallel=N runs N jobs at once on this machine's GPU; start the CUDA MPS daemon first
 (`nvidia-cuda-mps-control -d`) so their kernels overlap (measured on an H100, BUILD_NOTES.md:
@@ -20,11 +22,12 @@ import dataclasses
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import threading
 import time
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from absl import app, flags
 
@@ -32,11 +35,16 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
   sys.path.insert(0, HERE)
 import sweeps  # noqa: E402  pylint: disable=wrong-import-position
+from repmatters import stop_signals  # noqa: E402  pylint: disable=wrong-import-position
 
 TRAIN_AGENT = os.path.join(HERE, "train_agent.py")
 DONE_FILE = "DONE"
 FAILED_FILE = "failed.json"
 LOG_FILE = "train_agent.log"
+# train_agent's exit codes after a Ctrl-C / SIGTERM stop (it saved: the run resumes).
+INTERRUPTED_CODES = (stop_signals.exit_code("SIGINT"), stop_signals.exit_code("SIGTERM"))
+_CHILDREN = set()  # the train_agent processes `launch` is waiting on
+_CHILDREN_LOCK = threading.Lock()
 
 FLAGS = flags.FLAGS
 
@@ -68,11 +76,28 @@ def last_summary(stdout: str) -> Optional[Dict]:
 def launch(argv: Sequence[str], log_path: str,
            env: Optional[Dict[str, str]] = None) -> subprocess.CompletedProcess:
   """train_agent in a subprocess (environment `env`, default ours); output appended to log_path."""
-  proc = subprocess.run([sys.executable, TRAIN_AGENT] + list(argv), capture_output=True,
-                        text=True, check=False, env=env)
+  child = subprocess.Popen([sys.executable, TRAIN_AGENT] + list(argv), stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True, env=env)
+  with _CHILDREN_LOCK:
+    _CHILDREN.add(child)
+  try:
+    stdout, stderr = child.communicate()
+  finally:
+    with _CHILDREN_LOCK:
+      _CHILDREN.discard(child)
   with open(log_path, "a") as f:
-    f.write("$ %s\n%s\n%s\n" % (" ".join(argv), proc.stdout, proc.stderr))
-  return proc
+    f.write("$ %s\n%s\n%s\n" % (" ".join(argv), stdout, stderr))
+  return subprocess.CompletedProcess(child.args, child.returncode, stdout, stderr)
+
+
+def pass_on(signal_name: str) -> None:
+  """Sends a SIGTERM that reached the sweep to the running train_agents (a terminal's Ctrl-C
+  reaches them itself, with the whole process group; a second one would stop them unsaved)."""
+  if signal_name != "SIGTERM":
+    return
+  with _CHILDREN_LOCK:
+    for child in _CHILDREN:
+      child.send_signal(signal.SIGTERM)
 
 
 def has_checkpoint(workdir: str) -> bool:
@@ -184,9 +209,10 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
               stop_on_error: bool = False,
               launcher: Callable[..., subprocess.CompletedProcess] = launch,
               out=print, parallel: int = 1, population: bool = False,
-              extra_representations: Sequence[str] = ()) -> Dict[str, List[str]]:
+              extra_representations: Sequence[str] = ()) -> Dict[str, Any]:
   """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}
-  (lists of 'run/seed_k').
+  (lists of 'run/seed_k'), and 'stopped_by' (the signal's name) when Ctrl-C or SIGTERM stopped
+  the sweep: no job starts after it, and the running ones save and stop.
 
   parallel: jobs at once (threads, each waiting on its own train_agent subprocess); they share
   the machine's accelerator (on a GPU, CUDA MPS lets their kernels overlap).
@@ -279,7 +305,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       log_path = os.path.join(workdirs[0] if len(workdirs) == 1 else
                               os.path.join(sweep_dir, run.name), LOG_FILE)
       proc = launcher(argv, log_path, env)
-      summary = last_summary(proc.stdout) if proc.returncode == 0 else None
+      interrupted = proc.returncode in INTERRUPTED_CODES
+      summary = last_summary(proc.stdout) if proc.returncode == 0 or interrupted else None
       members = None
       if summary is not None:
         members = ([summary] if not population else
@@ -294,9 +321,10 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
         out("%s: done in %.0f s (%s)" % (head, time.time() - start,
                                          "; ".join(_brief(m) for m in members)))
         return "done"
-      if proc.returncode == 0:
-        out("%s: stopped early at %s env steps (resumes next time)" %
-            (head, summary.get("env_steps") if summary else "?"))
+      if proc.returncode == 0 or interrupted:
+        out("%s: %s at %s env steps (resumes next time)" %
+            (head, "interrupted, checkpoint saved," if interrupted else "stopped early",
+             summary.get("env_steps") if summary else "?"))
         return "incomplete"
       error = {"reason": "train_agent exit code %d" % proc.returncode,
                "stderr_tail": proc.stderr[-2000:]}
@@ -311,23 +339,33 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       stop.set()
     return "failed"
 
-  if parallel == 1:
-    outcomes = []
-    for k, (run, job_seeds) in enumerate(jobs, 1):
-      outcomes.append(one_job(k, run, job_seeds))
-      if stop.is_set():
-        break
-  else:
-    with concurrent.futures.ThreadPoolExecutor(max_workers=parallel) as pool:
-      futures = [pool.submit(one_job, k, run, job_seeds)
-                 for k, (run, job_seeds) in enumerate(jobs, 1)]
-      outcomes = [f.result() for f in futures]
+  forward = pass_on if launcher is launch else (lambda name: None)
+
+  def on_signal(name: str) -> None:  # no job starts after it; the running ones save and stop
+    stop.set()
+    forward(name)
+
+  with stop_signals.StopRequest("sweep %s" % spec, on_request=on_signal) as interrupt:
+    if parallel == 1:
+      outcomes = []
+      for k, (run, job_seeds) in enumerate(jobs, 1):
+        outcomes.append(one_job(k, run, job_seeds))
+        if stop.is_set():
+          break
+    else:
+      with concurrent.futures.ThreadPoolExecutor(max_workers=parallel) as pool:
+        futures = [pool.submit(one_job, k, run, job_seeds)
+                   for k, (run, job_seeds) in enumerate(jobs, 1)]
+        outcomes = [f.result() for f in futures]
   for (run, job_seeds), outcome in zip(jobs, outcomes):
     if outcome is not None:
       result[outcome] += [job_key(run, (seed,)) for seed in job_seeds]
-  out("sweep %s: %d done, %d skipped, %d incomplete, %d failed" %
+  out("sweep %s: %d done, %d skipped, %d incomplete, %d failed%s" %
       (spec, len(result["done"]), len(result["skipped"]), len(result["incomplete"]),
-       len(result["failed"])))
+       len(result["failed"]), "; stopped by %s (run it again to go on)" % interrupt.requested
+       if interrupt.requested else ""))
+  if interrupt.requested:
+    result["stopped_by"] = interrupt.requested
   return result
 
 
@@ -389,6 +427,8 @@ def main(argv):
                      FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
                      FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel,
                      population=FLAGS.population, extra_representations=extra)
+  if result.get("stopped_by"):
+    return stop_signals.exit_code(result["stopped_by"])
   return 1 if result["failed"] else 0
 
 

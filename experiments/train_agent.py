@@ -28,6 +28,7 @@ from repmatters.agents import experiment
 from repmatters.agents import runner
 from repmatters.agents import sharding
 from repmatters import quiet_logs
+from repmatters import stop_signals
 
 FLAGS = flags.FLAGS
 flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
@@ -116,6 +117,9 @@ def main(argv):
       save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices,
       warm_start=FLAGS.warm_start)
   print(json.dumps(summary, indent=1, sort_keys=True))
+  # Stopped by Ctrl-C / SIGTERM after saving: the shell's code for it, so that a script (and
+  # run_sweep) sees an interrupted run, which the same command resumes.
+  return stop_signals.exit_code(summary.get("stopped_by"))
 
 
 if __name__ == "__main__":

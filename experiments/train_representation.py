@@ -30,6 +30,7 @@ import tqdm
 
 from repmatters import csv_log
 from repmatters import representations
+from repmatters import stop_signals
 from repmatters.representations import evaluation
 from repmatters.representations import figures
 from repmatters.representations import metrics
@@ -238,6 +239,7 @@ def main(argv):
   writer = _summary_writer(os.path.join(workdir, "tb"))
 
   start = int(jax.device_get(state.step))
+  stopped_by = None  # Ctrl-C / SIGTERM: save after the step under way, exit 130 / 143
   if rep.trainable and start < _STEPS.value:
     single_step = train.make_train_step(rep)
     multi_step = train.make_train_steps(rep, per_call) if per_call > 1 else None
@@ -253,51 +255,57 @@ def main(argv):
                 if _EVAL_EVERY_S.value > 0 else None)
     t_eval, eval_s = time.time(), 0.0
     train_wall = lambda now: wall_before + now - t_start - eval_s  # evaluation time excluded
-    while done < _STEPS.value:
-      frames = train.device_batch(next(source))
-      if multi_step is not None and _STEPS.value - done >= per_call:
-        state, m = multi_step(state, put_batch(train.stack_batches(frames, per_call), batch_axis=1))
-        n = per_call
-      else:  # one step (also the last steps when fewer than --steps_per_call are left)
-        state, m = single_step(state, put_batch({k: v[:batch_size] for k, v in frames.items()}))
-        n = 1
-      before, done = done, done + n
-      if crossed(_LOG_EVERY.value, before, done) or done == _STEPS.value:
-        m = jax.device_get(m)
+    with stop_signals.StopRequest(f"training {name}/{size} in {workdir}") as stop:
+      while done < _STEPS.value:
+        frames = train.device_batch(next(source))
+        if multi_step is not None and _STEPS.value - done >= per_call:
+          batch = put_batch(train.stack_batches(frames, per_call), batch_axis=1)
+          state, m = multi_step(state, batch)
+          n = per_call
+        else:  # one step (also the last steps when fewer than --steps_per_call are left)
+          state, m = single_step(state, put_batch({k: v[:batch_size] for k, v in frames.items()}))
+          n = 1
+        before, done = done, done + n
+        if crossed(_LOG_EVERY.value, before, done) or done == _STEPS.value:
+          m = jax.device_get(m)
+          now = time.time()
+          rate = (done - n_last) * frames_per_step / max(now - t_last, 1e-9)
+          t_last, n_last = now, done
+          for k, v in m.items():
+            writer.add_scalar(f"train/{k}", float(v), done)
+          writer.add_scalar("train/images_per_second", rate, done)
+          log.write({"step": done, "wall_s": train_wall(now), "images_per_s": rate,
+                     **{k: float(v) for k, v in m.items()}})
+          bar.set_postfix(loss=f"{float(m['loss']):.4g}", img_s=f"{rate:.0f}")
+        if crossed(_FIGURE_EVERY.value, before, done):
+          write_figure(rep, state.params, figure_batch, done, writer)
         now = time.time()
-        rate = (done - n_last) * frames_per_step / max(now - t_last, 1e-9)
-        t_last, n_last = now, done
-        for k, v in m.items():
-          writer.add_scalar(f"train/{k}", float(v), done)
-        writer.add_scalar("train/images_per_second", rate, done)
-        log.write({"step": done, "wall_s": train_wall(now), "images_per_s": rate,
-                   **{k: float(v) for k, v in m.items()}})
-        bar.set_postfix(loss=f"{float(m['loss']):.4g}", img_s=f"{rate:.0f}")
-      if crossed(_FIGURE_EVERY.value, before, done):
-        write_figure(rep, state.params, figure_batch, done, writer)
-      now = time.time()
-      out_of_time = _STOP_AFTER_S.value > 0 and now - t_start >= _STOP_AFTER_S.value
-      if evaluate is not None and (now - t_eval >= _EVAL_EVERY_S.value or out_of_time
-                                   or done >= _STEPS.value):
-        row = evaluate(state.params, done, train_wall(now))  # time-to-bar reads off evals.csv
-        bar.write(f"{name} step {done}: " + ", ".join(
-            f"{k} {v:.3g}" for k, v in row.items()
-            if k.startswith(("reconstruction_mse", "fg_ari", "mig_full", "keypoints/min_within"))))
-        spent = time.time() - now
-        eval_s += spent
-        t_last += spent  # images/s counts training time only
-        now = t_eval = time.time()
-      due = (crossed(_CHECKPOINT_EVERY.value, before, done)
-             or (_CHECKPOINT_EVERY_S.value > 0 and now - t_ckpt >= _CHECKPOINT_EVERY_S.value))
-      meta["train_wall_s"] = train_wall(now)
-      if due and done < _STEPS.value:
-        ckpt.save(state, meta)
-        t_ckpt = now
-      bar.update(n)
-      if out_of_time and done < _STEPS.value:
-        print(f"\n{name}/{size}: time budget reached after {now - t_start:.0f} s at step {done} "
-              f"of {_STEPS.value}; rerun on {workdir} to resume")
-        break
+        out_of_time = ((_STOP_AFTER_S.value > 0 and now - t_start >= _STOP_AFTER_S.value)
+                       or stop.requested is not None)
+        if evaluate is not None and (now - t_eval >= _EVAL_EVERY_S.value or out_of_time
+                                     or done >= _STEPS.value):
+          row = evaluate(state.params, done, train_wall(now))  # time-to-bar reads off evals.csv
+          bar.write(f"{name} step {done}: " + ", ".join(
+              f"{k} {v:.3g}" for k, v in row.items()
+              if k.startswith(("reconstruction_mse", "fg_ari", "mig_full",
+                               "keypoints/min_within"))))
+          spent = time.time() - now
+          eval_s += spent
+          t_last += spent  # images/s counts training time only
+          now = t_eval = time.time()
+        due = (crossed(_CHECKPOINT_EVERY.value, before, done)
+               or (_CHECKPOINT_EVERY_S.value > 0 and now - t_ckpt >= _CHECKPOINT_EVERY_S.value))
+        meta["train_wall_s"] = train_wall(now)
+        if due and done < _STEPS.value:
+          ckpt.save(state, meta)
+          t_ckpt = now
+        bar.update(n)
+        if out_of_time and done < _STEPS.value:
+          why = stop.requested or "time budget reached"
+          print(f"\n{name}/{size}: {why} after {now - t_start:.0f} s at step {done} "
+                f"of {_STEPS.value}; rerun on {workdir} to resume")
+          break
+    stopped_by = stop.requested
     bar.close()
 
   step = int(jax.device_get(state.step))
@@ -314,6 +322,7 @@ def main(argv):
   writer.close()
   ckpt.close()
   print(f"{name}/{size}: step {step}, checkpoint in {train.checkpoint_dir(workdir)}, figure {path}")
+  return stop_signals.exit_code(stopped_by)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from repmatters import stop_signals
 from repmatters.agents import checkpoint as checkpoint_lib
 from repmatters.agents import chunked_eval
 from repmatters.agents import experiment
@@ -113,6 +114,8 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
 
   stop_after_s: seconds from this call (the env's build, the restore and the first chunk's
   compile included) after which the run checkpoints and stops at the end of a chunk.
+  Ctrl-C or SIGTERM does the same (stop_signals.py; again: stop at once); the summary then
+  names the signal under 'stopped_by'.
 
   num_devices: devices to shard over (None or 0: all); 1 is the plain single-device program.
   With a list of P > 1 workdirs, seeds spec.seed .. spec.seed + P - 1 train as one population
@@ -236,84 +239,92 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     for k, c in enumerate(checkpointers):
       c.save(env_steps(), view_state(state, k), _meta(trainer, specs[k], env_steps(), elapsed()))
 
-  try:
-    while env_steps() < total_env_steps:
-      steps_before = env_steps()
-      updates_before = int(view(state.learner.num_updates, 0))
-      chunk_start = time.time()
-      state, metrics = trainer.chunk(state)
-      summaries = [train_lib.summarize_chunk(view(metrics, k), trainer.task_names)
-                   for k in range(size)]
-      chunk_s = time.time() - chunk_start
-      chunks += 1
-      if chunks == 1:
-        logging.info("first chunk done in %.0f s (compile included): %d env steps", chunk_s,
-                     int(summaries[0]["env_steps"]))
-      rates = [{"perf/env_steps_per_s": (m["env_steps"] - steps_before) / chunk_s,
-                "perf/updates_per_s": (m["num_updates"] - updates_before) / chunk_s}
-               for m in summaries]
-      saved = False
-      eval_due = bool(eval_every_chunks) and chunks % eval_every_chunks == 0
-      if eval_due and stop_after_s:
-        # A run that must stop keeps this chunk whatever the evaluation costs (the first one
-        # compiles its programs), and one already past its stop skips the evaluation
-        # (evaluate.py evaluates the checkpoint).
-        save()
-        last_save, saved = time.time(), True
-        eval_due = not past_stop()
-      if eval_due:
-        eval_keys = batch_keys([jax.random.fold_in(key, chunks) for key in keys])
-        main = (trainer.inputs.main_task,)
-        if trainer.config.scheduler == "uniform":
-          results = chunked_eval.evaluate_in_chunks(
-              trainer.evaluate, state.learner.policy_params, state.learner.normalizer,
-              eval_keys, trainer.config.eval_envs, tasks=main)
-          rows = [("eval/", 0)]
-        else:  # also the agent as SAC-Q runs it (evaluate.py --scheduled), in the same batch
-          results = chunked_eval.evaluate_in_chunks(
-              trainer.evaluate, state.learner.policy_params, state.learner.normalizer,
-              eval_keys, trainer.config.eval_envs, tasks=main,
-              q_table=state.scheduler.q_table, unscheduled_too=True)
-          rows = [("eval/scheduled_", 0), ("eval/", 1)]
+  with stop_signals.StopRequest("training %s" % ", ".join(workdirs)) as stop:
+    try:
+      while env_steps() < total_env_steps:
+        steps_before = env_steps()
+        updates_before = int(view(state.learner.num_updates, 0))
+        chunk_start = time.time()
+        state, metrics = trainer.chunk(state)
+        summaries = [train_lib.summarize_chunk(view(metrics, k), trainer.task_names)
+                     for k in range(size)]
+        chunk_s = time.time() - chunk_start
+        chunks += 1
+        if chunks == 1:
+          logging.info("first chunk done in %.0f s (compile included): %d env steps", chunk_s,
+                       int(summaries[0]["env_steps"]))
+        rates = [{"perf/env_steps_per_s": (m["env_steps"] - steps_before) / chunk_s,
+                  "perf/updates_per_s": (m["num_updates"] - updates_before) / chunk_s}
+                 for m in summaries]
+        saved = False
+        eval_due = (bool(eval_every_chunks) and chunks % eval_every_chunks == 0
+                    and stop.requested is None)
+        if eval_due and stop_after_s:
+          # A run that must stop keeps this chunk whatever the evaluation costs (the first one
+          # compiles its programs), and one already past its stop skips the evaluation
+          # (evaluate.py evaluates the checkpoint).
+          save()
+          last_save, saved = time.time(), True
+          eval_due = not past_stop()
+        if eval_due:
+          eval_keys = batch_keys([jax.random.fold_in(key, chunks) for key in keys])
+          main = (trainer.inputs.main_task,)
+          if trainer.config.scheduler == "uniform":
+            results = chunked_eval.evaluate_in_chunks(
+                trainer.evaluate, state.learner.policy_params, state.learner.normalizer,
+                eval_keys, trainer.config.eval_envs, tasks=main)
+            rows = [("eval/", 0)]
+          else:  # also the agent as SAC-Q runs it (evaluate.py --scheduled), in the same batch
+            results = chunked_eval.evaluate_in_chunks(
+                trainer.evaluate, state.learner.policy_params, state.learner.normalizer,
+                eval_keys, trainer.config.eval_envs, tasks=main,
+                q_table=state.scheduler.q_table, unscheduled_too=True)
+            rows = [("eval/scheduled_", 0), ("eval/", 1)]
+          for k in range(size):
+            member = view(results, k)
+            for prefix, row in rows:
+              ev = evaluation_summary(_task_row(member, row), trainer.task_names, main[0])
+              rates[k].update(_eval_rates(prefix, ev))
         for k in range(size):
-          member = view(results, k)
-          for prefix, row in rows:
-            ev = evaluation_summary(_task_row(member, row), trainer.task_names, main[0])
-            rates[k].update(_eval_rates(prefix, ev))
-      for k in range(size):
-        logs[k].write(summaries[k], elapsed(), rates[k])
-      if bar is not None:
-        bar.update(int(summaries[0]["env_steps"]) - steps_before)
-        postfix = {"sps": "%.0f" % rates[0]["perf/env_steps_per_s"],
-                   "ups": "%.1f" % rates[0]["perf/updates_per_s"]}
-        if "success" in summaries[0]:
-          postfix["success"] = "/".join("%.2f" % m.get("success", 0.0) for m in summaries)
-        bar.set_postfix(postfix)
-      done = env_steps() >= total_env_steps
-      out_of_time = past_stop()
-      if not saved and (done or out_of_time or time.time() - last_save > checkpoint_every_s):
+          logs[k].write(summaries[k], elapsed(), rates[k])
+        if bar is not None:
+          bar.update(int(summaries[0]["env_steps"]) - steps_before)
+          postfix = {"sps": "%.0f" % rates[0]["perf/env_steps_per_s"],
+                     "ups": "%.1f" % rates[0]["perf/updates_per_s"]}
+          if "success" in summaries[0]:
+            postfix["success"] = "/".join("%.2f" % m.get("success", 0.0) for m in summaries)
+          bar.set_postfix(postfix)
+        done = env_steps() >= total_env_steps
+        out_of_time = past_stop() or stop.requested is not None
+        if not saved and (done or out_of_time or time.time() - last_save > checkpoint_every_s):
+          save()
+          last_save = time.time()
+        if out_of_time:
+          logging.info("stopping after %.0f s at %d env steps%s; checkpoint saved (run it again "
+                       "to resume)", time.time() - launched, env_steps(),
+                       " (%s)" % stop.requested if stop.requested else "")
+          break
+      if chunks == 0 and checkpointers[0].latest_step() is None:
         save()
-        last_save = time.time()
-      if out_of_time:
-        logging.info("stopping after %.0f s at %d env steps (resume to continue)",
-                     time.time() - launched, env_steps())
-        break
-    if chunks == 0 and checkpointers[0].latest_step() is None:
-      save()
-  finally:
-    if bar is not None:
-      bar.close()
-    for log in logs:
-      log.close()
-    for c in checkpointers:
-      c.close()
+    finally:
+      if bar is not None:
+        bar.close()
+      for log in logs:
+        log.close()
+      for c in checkpointers:
+        c.close()
   for m in summaries:
     m["wall_clock_s"] = elapsed()
     m["chunks_run"] = chunks
+    if stop.requested:
+      m["stopped_by"] = stop.requested
   if size == 1:
     return summaries[0]
-  return {"members": {w: m for w, m in zip(workdirs, summaries)}, "wall_clock_s": elapsed(),
-          "chunks_run": chunks, "env_steps": float(env_steps())}
+  out = {"members": {w: m for w, m in zip(workdirs, summaries)}, "wall_clock_s": elapsed(),
+         "chunks_run": chunks, "env_steps": float(env_steps())}
+  if stop.requested:
+    out["stopped_by"] = stop.requested
+  return out
 
 
 # Above this many env steps a CPU run gets a warning: the CPU runs a few hundred env steps per

@@ -1,7 +1,9 @@
 """run_training with --stop_after_s: a due evaluation never costs the chunk before it."""
 
 import csv
+import dataclasses
 import os
+import signal
 import time
 import types
 
@@ -62,3 +64,36 @@ def test_the_stop_clock_counts_from_launch(tmp_path, monkeypatch):
   out = runner.run_training(SPEC, str(tmp_path / "run"), 3 * PER_CHUNK, stop_after_s=50.0,
                             progress=False)
   assert out["chunks_run"] == 1 and out["env_steps"] == PER_CHUNK
+
+
+def test_ctrl_c_saves_the_chunk_under_way_and_stops(tmp_path, monkeypatch):
+  # The signal arrives while the first chunk runs; the run keeps that chunk, skips the due
+  # evaluation, saves and says why it stopped. A rerun resumes from the saved chunk.
+  make_train = runner.train_lib.make_train
+  sent = []
+
+  def make_train_that_is_interrupted(*args, **kwargs):
+    trainer = make_train(*args, **kwargs)
+    chunk = trainer.chunk
+
+    def chunk_and_ctrl_c(state):
+      out = chunk(state)
+      if not sent:
+        sent.append(True)
+        os.kill(os.getpid(), signal.SIGINT)
+      return out
+
+    return dataclasses.replace(trainer, chunk=chunk_and_ctrl_c)
+
+  monkeypatch.setattr(runner.train_lib, "make_train", make_train_that_is_interrupted)
+  workdir = str(tmp_path / "run")
+  out = runner.run_training(SPEC, workdir, 3 * PER_CHUNK, checkpoint_every_s=1e9,
+                            eval_every_chunks=1, progress=False)
+  assert out["stopped_by"] == "SIGINT"
+  assert out["chunks_run"] == 1 and out["env_steps"] == PER_CHUNK
+  assert _steps(workdir) == [PER_CHUNK]
+  assert _chunk_rows(workdir)[0]["eval/success"] == ""
+  assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+  monkeypatch.undo()
+  again = runner.run_training(SPEC, workdir, 2 * PER_CHUNK, progress=False)
+  assert again["env_steps"] == 2 * PER_CHUNK and "stopped_by" not in again

@@ -3,6 +3,7 @@
 import csv
 import json
 import os
+import signal
 import subprocess
 import sys
 
@@ -304,3 +305,40 @@ def test_no_seeds_is_a_usage_error(tmp_path):
                         "--seeds=0", "--root=%s" % tmp_path], cwd=ROOT, capture_output=True,
                        text=True, timeout=120)
   assert res.returncode == 1 and "--seeds must be >= 1" in res.stderr + res.stdout
+
+
+def test_ctrl_c_launches_no_further_job_and_keeps_the_interrupted_one(tmp_path):
+  # The terminal's Ctrl-C reaches the sweep and its train_agent together: the child saves and
+  # exits 130; the sweep records it as incomplete (it resumes) and starts no other job.
+  calls = []
+
+  def launcher(argv, log_path, env=None):
+    calls.append(argv)
+    os.kill(os.getpid(), signal.SIGINT)
+    summary = {"env_steps": 256, "stopped_by": "SIGINT"}
+    return subprocess.CompletedProcess(argv, 130, stdout=json.dumps(summary), stderr="")
+
+  lines = []
+  result = run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=launcher, out=lines.append)
+  assert len(calls) == 1 and result["stopped_by"] == "SIGINT"
+  assert len(result["incomplete"]) == 1 and not result["failed"] and not result["done"]
+  assert "interrupted, checkpoint saved, at 256 env steps (resumes next time)" in lines[2]
+  assert "stopped by SIGINT" in lines[-1]
+  assert not os.path.exists(os.path.join(str(tmp_path), "toy", run_sweep.FAILED_FILE))
+  assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_sigterm_to_the_sweep_is_passed_on_to_its_train_agents():
+  child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+  with run_sweep._CHILDREN_LOCK:
+    run_sweep._CHILDREN.add(child)
+  try:
+    run_sweep.pass_on("SIGINT")  # the terminal sends Ctrl-C to the children itself
+    with pytest.raises(subprocess.TimeoutExpired):
+      child.wait(timeout=0.5)
+    run_sweep.pass_on("SIGTERM")
+    assert child.wait(timeout=30) == -signal.SIGTERM
+  finally:
+    with run_sweep._CHILDREN_LOCK:
+      run_sweep._CHILDREN.discard(child)
+    child.kill()

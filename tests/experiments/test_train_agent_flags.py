@@ -1,8 +1,11 @@
 """train_agent.py's flag errors: usage errors that say which flag, before anything runs."""
 
+import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 from tests.experiments._load import ROOT
 
@@ -49,3 +52,36 @@ def test_run_sweep_reads_the_spec_train_agent_builds():
   proc = subprocess.run([sys.executable, "-c", SPEC_CHECK] + argv, cwd=ROOT, env=env,
                         capture_output=True, text=True, timeout=300)
   assert proc.returncode == 0 and proc.stdout.strip() == "same", proc.stderr[-2000:]
+
+
+def test_sigterm_saves_the_chunk_under_way_and_exits_143(tmp_path):
+  env = dict(os.environ, XLA_FLAGS="--xla_cpu_use_fusion_emitters=false", JAX_PLATFORMS="cpu")
+  workdir = tmp_path / "run"
+  tiny = ["--override=%s" % o for o in (
+      "policy_torso_size=16", "policy_head_size=16", "critic_torso_size=16",
+      "critic_head_size=16", "batch_size=8", "num_samples=4", "unroll_length=4",
+      "iterations_per_chunk=4", "updates_per_iteration=2", "min_replay_steps=32",
+      "replay_capacity=256", "switch_every=4")]
+  proc = subprocess.Popen(
+      [sys.executable, os.path.join(ROOT, "experiments/train_agent.py"), "--task=point_mass",
+       "--num_envs=8", "--episode_length=8", "--total_env_steps=100000000", "--progress=false",
+       "--checkpoint_every_s=1e9", "--workdir=%s" % workdir] + tiny,
+      cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+  try:
+    chunks = workdir / "chunks.csv"
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None and not (
+        chunks.exists() and len(chunks.read_text().splitlines()) >= 2):
+      time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read()[-2000:]
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=240)
+  finally:
+    proc.kill()
+  assert proc.returncode == 143, stderr[-2000:]
+  summary = json.loads(stdout[stdout.index("{"):])
+  assert summary["stopped_by"] == "SIGTERM"
+  assert "SIGTERM received, stopping after the step under way and saving" in stderr
+  assert "checkpoint saved" in stderr
+  saved = sorted(int(s) for s in os.listdir(workdir / "checkpoints"))
+  assert saved == [int(summary["env_steps"])]

@@ -3,8 +3,10 @@
 import csv
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -98,3 +100,32 @@ def test_steps_per_call_reaches_the_exact_step_count(tmp_path):
   assert sorted(int(s) for s in os.listdir(ckpts) if s.isdigit())[-1] == 5
   with open(os.path.join(workdir, "log.csv")) as f:
     assert [line.split(",")[0] for line in f][1:] == ["2", "4", "5"]
+
+
+def test_sigterm_saves_and_exits_143(tmp_path):
+  """SIGTERM once the log has a row: the step under way finishes, a checkpoint is saved, and
+  the binary exits 143 (128 + SIGTERM); a rerun resumes from it."""
+  workdir = tmp_path / "tp"
+  common = ["--model=transporter", f"--workdir={workdir}", "--image_size=32", "--batch_size=2",
+            "--log_every=1", "--figure_every=1000", "--checkpoint_every=1000",
+            "--selection_samples=32", "--steps=1000000"]
+  cmd = [sys.executable, os.path.join(REPO, "experiments", "train_representation.py"), *common]
+  proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          text=True, env=dict(os.environ, PYTHONPATH=REPO))
+  try:
+    log = workdir / "log.csv"
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None and not (
+        log.exists() and len(log.read_text().splitlines()) >= 2):
+      time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read()[-2000:]
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=240)
+  finally:
+    proc.kill()
+  assert proc.returncode == 143, stdout[-2000:] + stderr[-2000:]
+  assert "SIGTERM after" in stdout and "rerun on" in stdout
+  saved = [int(s) for s in os.listdir(workdir / "checkpoints") if s.isdigit()]
+  assert len(saved) == 1 and saved[0] >= 1
+  out = run("train_representation.py", "--stop_after_s=0.001", *common)
+  assert "resumed from step %d" % saved[0] in out
