@@ -2,11 +2,10 @@
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 
+from tests import signal_helpers
 from tests.experiments._load import ROOT
 
 
@@ -67,17 +66,7 @@ def test_sigterm_saves_the_chunk_under_way_and_exits_143(tmp_path):
        "--num_envs=8", "--episode_length=8", "--total_env_steps=100000000", "--progress=false",
        "--checkpoint_every_s=1e9", "--workdir=%s" % workdir] + tiny,
       cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-  try:
-    chunks = workdir / "chunks.csv"
-    deadline = time.time() + 240
-    while time.time() < deadline and proc.poll() is None and not (
-        chunks.exists() and len(chunks.read_text().splitlines()) >= 2):
-      time.sleep(0.2)
-    assert proc.poll() is None, proc.stderr.read()[-2000:]
-    proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=240)
-  finally:
-    proc.kill()
+  stdout, stderr = signal_helpers.signal_after_rows(proc, workdir / "chunks.csv")
   assert proc.returncode == 143, stderr[-2000:]
   summary = json.loads(stdout[stdout.index("{"):])
   assert summary["stopped_by"] == "SIGTERM"

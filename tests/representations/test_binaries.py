@@ -3,10 +3,10 @@
 import csv
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
+
+from tests import signal_helpers
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -112,17 +112,7 @@ def test_sigterm_saves_and_exits_143(tmp_path):
   cmd = [sys.executable, os.path.join(REPO, "experiments", "train_representation.py"), *common]
   proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                           text=True, env=dict(os.environ, PYTHONPATH=REPO))
-  try:
-    log = workdir / "log.csv"
-    deadline = time.time() + 240
-    while time.time() < deadline and proc.poll() is None and not (
-        log.exists() and len(log.read_text().splitlines()) >= 2):
-      time.sleep(0.2)
-    assert proc.poll() is None, proc.stderr.read()[-2000:]
-    proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=240)
-  finally:
-    proc.kill()
+  stdout, stderr = signal_helpers.signal_after_rows(proc, workdir / "log.csv")
   assert proc.returncode == 143, stdout[-2000:] + stderr[-2000:]
   assert "SIGTERM after" in stdout and "rerun on" in stdout
   saved = [int(s) for s in os.listdir(workdir / "checkpoints") if s.isdigit()]

@@ -166,12 +166,18 @@ def test_learnerbench_stage_writes_a_row_per_head_count(tmp_path):
   assert [r["num_tasks"] for r in rows] == [3, 4] and "ms/update" in proc.stdout
 
 
-def test_timed_packs_return_the_run_while_it_is_still_going(tmp_path):
-  # A stand-in python3 that "trains" for 4 s: the packs at 1 s and 2 s happen during it.
+def _stand_in_python(tmp_path, script: str) -> str:
+  """A PATH whose python3 is the shell `script` (a stand-in for the suite's python jobs)."""
   bin_dir = tmp_path / "bin"
   bin_dir.mkdir()
-  (bin_dir / "python3").write_text("#!/bin/sh\nsleep 4\n")
+  (bin_dir / "python3").write_text("#!/bin/sh\n%s\n" % script)
   (bin_dir / "python3").chmod(0o755)
+  return "%s:%s" % (bin_dir, os.environ["PATH"])
+
+
+def test_timed_packs_return_the_run_while_it_is_still_going(tmp_path):
+  # A stand-in python3 that "trains" for 4 s: the packs at 1 s and 2 s happen during it.
+  path = _stand_in_python(tmp_path, "sleep 4")
   runs = tmp_path / "visit"
   (runs / "agent_lift/checkpoints/4096").mkdir(parents=True)
   (runs / "agent_lift/checkpoints/4096/state").write_text("weights")
@@ -180,7 +186,7 @@ def test_timed_packs_return_the_run_while_it_is_still_going(tmp_path):
   out.mkdir()
   (out / "ckpts.tar.gz.partzz").write_text("an earlier pack's last part")
   proc = _suite(tmp_path, runs, out, "agents", PACK_AT="1 2", AGENT_EVALS="", TASKS="lift",
-                PATH="%s:%s" % (bin_dir, os.environ["PATH"]))
+                PATH=path)
   assert proc.returncode == 0, proc.stdout + proc.stderr
   log = (runs / "pack_at.log").read_text()
   assert "== pack at 1 s" in log and "== pack at 2 s" in log, log
@@ -193,14 +199,11 @@ def test_timed_packs_return_the_run_while_it_is_still_going(tmp_path):
 def test_a_pack_timer_not_yet_due_is_stopped_quietly(tmp_path):
   # The run ends long before its pack time: the timer is stopped, not waited for, and bash
   # prints no "Terminated" job line for it (session 25's call 4 log had one).
-  bin_dir = tmp_path / "bin"
-  bin_dir.mkdir()
-  (bin_dir / "python3").write_text("#!/bin/sh\nsleep 1\n")
-  (bin_dir / "python3").chmod(0o755)
+  path = _stand_in_python(tmp_path, "sleep 1")
   runs = tmp_path / "visit"
   start = time.time()
   proc = _suite(tmp_path, runs, tmp_path / "out", "agents", PACK_AT="120", PACK_EARLY="0",
-                AGENT_EVALS="", TASKS="lift", PATH="%s:%s" % (bin_dir, os.environ["PATH"]))
+                AGENT_EVALS="", TASKS="lift", PATH=path)
   assert proc.returncode == 0, proc.stdout + proc.stderr
   assert time.time() - start < 60
   assert "Terminated" not in proc.stdout + proc.stderr, proc.stdout + proc.stderr
@@ -209,16 +212,13 @@ def test_a_pack_timer_not_yet_due_is_stopped_quietly(tmp_path):
 
 def test_agents_start_new_workdirs_from_warm_starts(tmp_path):
   # A stand-in python3 that records its arguments: lift has a warm start, push has none.
-  bin_dir = tmp_path / "bin"
-  bin_dir.mkdir()
-  (bin_dir / "python3").write_text('#!/bin/sh\necho "$@" >> "%s"\n' % (tmp_path / "calls"))
-  (bin_dir / "python3").chmod(0o755)
+  path = _stand_in_python(tmp_path, 'echo "$@" >> "%s"' % (tmp_path / "calls"))
   warm = tmp_path / "warm"
   warm.mkdir()
   (warm / "agent_lift.npz").write_bytes(b"stand-in")
   proc = _suite(tmp_path, tmp_path / "visit", tmp_path / "out", "agents", AGENT_EVALS="",
                 TASKS="lift push", WARM_START_DIR=str(warm),
-                PATH="%s:%s" % (bin_dir, os.environ["PATH"]))
+                PATH=path)
   assert proc.returncode == 0, proc.stdout + proc.stderr
   calls = (tmp_path / "calls").read_text().splitlines()
   lift = [c for c in calls if "--task=lift" in c]
