@@ -57,6 +57,10 @@ flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many sec
                    "with it set, a due in-training evaluation checkpoints first and is skipped "
                    "once the run is past its stop")
 flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every N chunks (0: off)")
+flags.DEFINE_float("stop_at_success", 0.0, "stop (saved) once an in-training evaluation's "
+                  "main-task success at the episode's end reaches this (the scheduled "
+                  "evaluation under sacq / sacq_improved, greedy under uniform; needs "
+                  "--eval_every_chunks; 0: off)")
 flags.DEFINE_bool("save_replay", True, "checkpoint the replay contents (else refill on resume)")
 flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
@@ -115,7 +119,7 @@ def main(argv):
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
       save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices,
-      warm_start=FLAGS.warm_start)
+      warm_start=FLAGS.warm_start, stop_at_success=FLAGS.stop_at_success)
   print(json.dumps(summary, indent=1, sort_keys=True))
   # Stopped by Ctrl-C / SIGTERM after saving: the shell's code for it, so that a script (and
   # run_sweep) sees an interrupted run, which the same command resumes.

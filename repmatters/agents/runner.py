@@ -106,7 +106,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                  total_env_steps: int, checkpoint_every_s: float = 300.0,
                  stop_after_s: float = 0.0, eval_every_chunks: int = 0, progress: bool = True,
                  save_replay: bool = True, num_devices: Optional[int] = 1,
-                 warm_start: str = "") -> Dict[str, Any]:
+                 warm_start: str = "", stop_at_success: float = 0.0) -> Dict[str, Any]:
   """Trains (resuming if the workdir has a checkpoint); returns the last chunk summary.
 
   warm_start: a warm_start.py file (.npz) to start from when the workdir has no checkpoint
@@ -116,6 +116,11 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   compile included) after which the run checkpoints and stops at the end of a chunk.
   Ctrl-C or SIGTERM does the same (stop_signals.py; again: stop at once); the summary then
   names the signal under 'stopped_by'.
+
+  stop_at_success: in (0, 1], stop (saved) after the first in-training evaluation whose
+  main-task success at the episode's end reaches it, for every member: the scheduled
+  evaluation under the SAC-Q schedulers, the greedy one under 'uniform'. The summary then has
+  'reached_success' and 'reached_after_s' (seconds from this call). Needs eval_every_chunks.
 
   num_devices: devices to shard over (None or 0: all); 1 is the plain single-device program.
   With a list of P > 1 workdirs, seeds spec.seed .. spec.seed + P - 1 train as one population
@@ -142,6 +147,11 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
       raise ValueError("%s=%s must be >= 0 (0: %s)" % (name, value, zero))
   if not checkpoint_every_s > 0:
     raise ValueError("checkpoint_every_s=%s must be > 0" % checkpoint_every_s)
+  if not 0.0 <= stop_at_success <= 1.0:
+    raise ValueError("stop_at_success=%s must be in [0, 1] (0: off)" % stop_at_success)
+  if stop_at_success and not eval_every_chunks:
+    raise ValueError("stop_at_success=%s needs in-training evaluations: set eval_every_chunks"
+                     % stop_at_success)
   if size == 1:
     sharding.resolve_num_devices(num_devices)  # more devices than there are fails here
   elif num_devices not in (None, 0, 1):
@@ -234,6 +244,9 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   past_stop = lambda: bool(stop_after_s) and time.time() - launched > stop_after_s
   summaries: List[Dict[str, Any]] = [{"env_steps": float(env_steps())} for _ in workdirs]
   chunks = 0
+  success_column = ("eval/success" if trainer.config.scheduler == "uniform"
+                    else "eval/scheduled_success")   # what stop_at_success reads
+  reached: Dict[str, float] = {}
 
   def save():
     for k, c in enumerate(checkpointers):
@@ -295,10 +308,19 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
             postfix["success"] = "/".join("%.2f" % m.get("success", 0.0) for m in summaries)
           bar.set_postfix(postfix)
         done = env_steps() >= total_env_steps
-        out_of_time = past_stop() or stop.requested is not None
+        if stop_at_success and success_column in rates[0]:
+          success = min(r[success_column] for r in rates)
+          if success >= stop_at_success:
+            reached = {"reached_success": success, "reached_after_s": time.time() - launched}
+        out_of_time = past_stop() or stop.requested is not None or bool(reached)
         if not saved and (done or out_of_time or time.time() - last_save > checkpoint_every_s):
           save()
           last_save = time.time()
+        if reached:
+          logging.info("%s %.3f >= %.3f after %.0f s from launch, at %d env steps: stopping; "
+                       "checkpoint saved", success_column, reached["reached_success"],
+                       stop_at_success, reached["reached_after_s"], env_steps())
+          break
         if out_of_time:
           logging.info("stopping after %.0f s at %d env steps%s; checkpoint saved (run it again "
                        "to resume)", time.time() - launched, env_steps(),
@@ -313,18 +335,15 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
         log.close()
       for c in checkpointers:
         c.close()
+  ends = dict(reached, **({"stopped_by": stop.requested} if stop.requested else {}))
   for m in summaries:
     m["wall_clock_s"] = elapsed()
     m["chunks_run"] = chunks
-    if stop.requested:
-      m["stopped_by"] = stop.requested
+    m.update(ends)
   if size == 1:
     return summaries[0]
-  out = {"members": {w: m for w, m in zip(workdirs, summaries)}, "wall_clock_s": elapsed(),
-         "chunks_run": chunks, "env_steps": float(env_steps())}
-  if stop.requested:
-    out["stopped_by"] = stop.requested
-  return out
+  return dict({"members": {w: m for w, m in zip(workdirs, summaries)}, "wall_clock_s": elapsed(),
+               "chunks_run": chunks, "env_steps": float(env_steps())}, **ends)
 
 
 # Above this many env steps a CPU run gets a warning: the CPU runs a few hundred env steps per

@@ -97,3 +97,26 @@ def test_ctrl_c_saves_the_chunk_under_way_and_stops(tmp_path, monkeypatch):
   monkeypatch.undo()
   again = runner.run_training(SPEC, workdir, 2 * PER_CHUNK, progress=False)
   assert again["env_steps"] == 2 * PER_CHUNK and "stopped_by" not in again
+
+
+def test_stop_at_success_stops_at_the_first_evaluation_that_reaches_it(tmp_path, monkeypatch):
+  # The scheduled evaluation (sacq_improved) reads 0.25 then 0.75: a 0.5 bar stops the run
+  # after the second evaluation, saved; the summary says when it got there.
+  results = iter([0.25, 0.75, 1.0])
+  summary_of = runner.evaluation_summary
+
+  def scripted(*args, **kwargs):
+    ev = dict(summary_of(*args, **kwargs))
+    ev["success_rate"] = next(results) if len(calls) % 2 == 0 else 0.0  # scheduled row first
+    calls.append(ev["success_rate"])
+    return ev
+
+  calls = []
+  monkeypatch.setattr(runner, "evaluation_summary", scripted)
+  workdir = str(tmp_path / "run")
+  out = runner.run_training(SPEC, workdir, 5 * PER_CHUNK, checkpoint_every_s=1e9,
+                            eval_every_chunks=1, progress=False, stop_at_success=0.5)
+  assert out["chunks_run"] == 2 and out["env_steps"] == 2 * PER_CHUNK
+  assert out["reached_success"] == 0.75 and 0 < out["reached_after_s"] < 600
+  assert _steps(workdir) == [2 * PER_CHUNK]
+  assert [float(r["eval/scheduled_success"]) for r in _chunk_rows(workdir)] == [0.25, 0.75]
