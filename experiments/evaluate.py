@@ -13,6 +13,7 @@ import repmatters  # noqa: F401  (sets XLA flags before jax is imported)
 
 import copy
 import json
+import logging
 import os
 
 from absl import app, flags
@@ -69,6 +70,7 @@ def plot_success_by_step(out, path: str) -> None:
 def main(argv):
   quiet_logs.hide_library_info()  # orbax's INFO lines, ~80 per checkpoint
   del argv
+  logging.getLogger().setLevel(logging.INFO)  # our progress lines (one per call on a CPU)
   out = runner.run_evaluation(FLAGS.workdir, num_envs=FLAGS.num_envs, all_tasks=FLAGS.all_tasks,
                               seed=FLAGS.seed, gif_path=FLAGS.gif or None,
                               output=FLAGS.output or None,

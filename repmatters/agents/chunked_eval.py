@@ -17,6 +17,7 @@ by hand (NPROC) and for the results measured before.
 """
 
 import logging
+import time
 from typing import Any, Callable, Dict, List, Sequence
 
 import jax
@@ -110,7 +111,11 @@ def evaluate_in_chunks(evaluate: Callable[..., Dict[str, Any]], policy_params: A
       extra["trace_envs"] = traced
     if i > 0:
       extra.pop("record_frames", None)   # frames of the first call's first env only
+    started = time.time()
     parts.append(jax.device_get(evaluate(policy_params, normalizer, _chunk_key(key, i),
                                          num_envs_per_task=n, tasks=tuple(tasks), **extra)))
     done += n
+    if len(sizes) > 1:  # progress: on a CPU each call takes a minute or more
+      logging.info("evaluation call %d of %d done in %.0f s (%d of %d envs per task)", i + 1,
+                   len(sizes), time.time() - started, done, num_envs_per_task)
   return pool(parts, sizes)

@@ -1,5 +1,7 @@
 """Evaluation in calls of at most N envs (the CPU deadlock workaround) pools like one call."""
 
+import logging
+
 import jax
 import numpy as np
 import pytest
@@ -98,3 +100,20 @@ def test_population_keys_get_a_key_per_member_and_call():
                                   max_envs=16)
   assert calls[1]["key"].shape == (3, 2)
   assert len({tuple(k) for k in calls[1]["key"]}) == 3
+
+
+def test_several_calls_log_their_progress(caplog):
+  calls = []
+  with caplog.at_level(logging.INFO):
+    chunked_eval.evaluate_in_chunks(_fake_evaluate(calls), None, None, jax.random.PRNGKey(2),
+                                    21, tasks=(1,), max_envs=16)
+  progress = [r.getMessage() for r in caplog.records if "evaluation call" in r.getMessage()]
+  assert len(progress) == 2
+  assert progress[0].startswith("evaluation call 1 of 2 done in ")
+  assert progress[0].endswith("(16 of 21 envs per task)")
+  assert progress[1].endswith("(21 of 21 envs per task)")
+  caplog.clear()
+  with caplog.at_level(logging.INFO):   # one call: nothing to count
+    chunked_eval.evaluate_in_chunks(_fake_evaluate([]), None, None, jax.random.PRNGKey(2), 8,
+                                    tasks=(1,), max_envs=16)
+  assert not [r for r in caplog.records if "evaluation call" in r.getMessage()]
