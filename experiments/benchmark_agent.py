@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from repmatters import device_memory
+from repmatters import flag_checks
 from repmatters import output_paths
 from repmatters.agents import experiment
 from repmatters.agents import population
@@ -83,8 +84,7 @@ def main(_):
   sizes = [int(s) for s in _SEEDS.value]
   if any(s < 1 for s in sizes):
     raise app.UsageError("--num_seeds values must be >= 1, got %s" % sizes)
-  if _CHUNKS.value < 1:
-    raise app.UsageError("--chunks must be >= 1, got %d" % _CHUNKS.value)
+  flag_checks.at_least_one(_CHUNKS)
   output_paths.make_folder_for(_JSON.value)
   spec = experiment.Spec(task=_TASK.value, num_envs=_NUM_ENVS.value,
                          episode_length=_EPISODE_LENGTH.value, overrides=list(_OVERRIDE.value),

@@ -16,6 +16,7 @@ from absl import app, flags
 import jax
 import jax.numpy as jnp
 
+from repmatters import flag_checks
 from repmatters import output_paths
 from repmatters import sim
 
@@ -31,9 +32,7 @@ _JSON = flags.DEFINE_string("json_out", None, "append the result as a JSON line 
 
 
 def main(_):
-  for flag in (_NUM_ENVS, _STEPS, _REPEATS):
-    if flag.value < 1:
-      raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
+  flag_checks.at_least_one(_NUM_ENVS, _STEPS, _REPEATS)
   output_paths.make_folder_for(_JSON.value)
   overrides = {}
   if _TIMESTEP.value:

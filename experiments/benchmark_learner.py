@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from repmatters import device_memory
+from repmatters import flag_checks
 from repmatters import output_paths
 from repmatters.agents import experiment
 from repmatters.agents import learner as learner_lib
@@ -92,9 +93,7 @@ def main(_):
   if any(k < 0 for k in tasks) or any(n < 1 for n in samples):
     raise app.UsageError("--num_tasks must be >= 0 and --num_samples >= 1, got %s and %s"
                          % (tasks, samples))
-  for flag in (_UPDATES, _CALLS):
-    if flag.value < 1:
-      raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
+  flag_checks.at_least_one(_UPDATES, _CALLS)
   output_paths.make_folder_for(_JSON.value)
   spec = experiment.Spec(task=_TASK.value, overrides=list(_OVERRIDE.value), physics="jax")
   config, env, inputs = experiment.build(spec)

@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from repmatters import device_memory
+from repmatters import flag_checks
 from repmatters import output_paths
 from repmatters import render
 from repmatters import sim
@@ -96,9 +97,7 @@ def _time(fn, *args, repeats: int):
 
 def main(argv):
   del argv
-  for flag in (_NUM_ENVS, _IMAGE_SIZE, _STEPS, _REPEATS):
-    if flag.value < 1:
-      raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
+  flag_checks.at_least_one(_NUM_ENVS, _IMAGE_SIZE, _STEPS, _REPEATS)
   output_paths.make_folder_for(_JSON_OUT.value)
   n, size = _NUM_ENVS.value, _IMAGE_SIZE.value
   cams = _camera_names()

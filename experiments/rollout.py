@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
+from repmatters import flag_checks
 from repmatters import output_paths
 from repmatters import sim
 from repmatters.sim import expert
@@ -93,9 +94,7 @@ def check_flags():
   if unknown or not _TASKS.value:
     raise app.UsageError("--tasks: unknown task(s) %s; choose from %s"
                          % (unknown, ", ".join(sim.TASK_DOMAINS)))
-  for flag in (_NUM_ENVS, _LENGTH, _CHUNK, _GIF_SIZE, _GIF_EVERY):
-    if flag.value < 1:
-      raise app.UsageError("--%s must be >= 1, got %d" % (flag.name, flag.value))
+  flag_checks.at_least_one(_NUM_ENVS, _LENGTH, _CHUNK, _GIF_SIZE, _GIF_EVERY)
   try:
     overrides = sim.env.parse_overrides(_ENV_OVERRIDE.value)
   except ValueError as e:

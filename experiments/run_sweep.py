@@ -339,11 +339,9 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       stop.set()
     return "failed"
 
-  forward = pass_on if launcher is launch else (lambda name: None)
-
   def on_signal(name: str) -> None:  # no job starts after it; the running ones save and stop
     stop.set()
-    forward(name)
+    pass_on(name)   # (only `launch` registers children: nothing to do for other launchers)
 
   with stop_signals.StopRequest("sweep %s" % spec, on_request=on_signal) as interrupt:
     if parallel == 1:

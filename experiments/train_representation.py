@@ -29,6 +29,7 @@ import numpy as np
 import tqdm
 
 from repmatters import csv_log
+from repmatters import flag_checks
 from repmatters import representations
 from repmatters import stop_signals
 from repmatters.representations import evaluation
@@ -180,8 +181,7 @@ def check_flags() -> None:
   if _CHECKPOINT_EVERY_S.value < 0:
     raise app.UsageError("--checkpoint_every_s must be >= 0 (0: off), got %g"
                          % _CHECKPOINT_EVERY_S.value)
-  if _STEPS_PER_CALL.value < 1:
-    raise app.UsageError("--steps_per_call must be >= 1, got %d" % _STEPS_PER_CALL.value)
+  flag_checks.at_least_one(_STEPS_PER_CALL)
   if _BATCH_SIZE.value < 0:
     raise app.UsageError("--batch_size must be >= 0 (0: the model's default), got %d"
                          % _BATCH_SIZE.value)
