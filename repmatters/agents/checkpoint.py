@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 
+from repmatters import pytree_npz
 from repmatters.agents import replay as replay_lib
 from repmatters.agents import schedulers
 
@@ -75,19 +76,6 @@ def _from_saveable(stored: Any, like: Any) -> Any:
   return jax.tree.map(restore, stored, like)
 
 
-def _path_names(path) -> Tuple[str, ...]:
-  """A jax key path as the names orbax stores it under (attribute, dict key, index)."""
-  names = []
-  for k in path:
-    for attr in ("name", "key", "idx"):
-      if hasattr(k, attr):
-        names.append(str(getattr(k, attr)))
-        break
-    else:
-      names.append(str(k))
-  return tuple(names)
-
-
 def _lookup(tree: Any, names: Sequence[str]) -> Any:
   for n in names:
     tree = tree[int(n)] if isinstance(tree, (list, tuple)) else tree[n]
@@ -98,7 +86,7 @@ def leaf_paths(tree: Any) -> set:
   """Leaf paths of a tree as the name tuples orbax stores them under: a restore_raw tree and
   the program's state of the same structure give the same set."""
   leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
-  return {_path_names(p) for p, _ in leaves}
+  return {pytree_npz.path_names(p) for p, _ in leaves}
 
 
 def graft(fresh: Any, raw: Any, keep_fresh: Sequence[Tuple[str, ...]]) -> Any:
@@ -108,7 +96,7 @@ def graft(fresh: Any, raw: Any, keep_fresh: Sequence[Tuple[str, ...]]) -> Any:
   keep = [tuple(k) for k in keep_fresh]
 
   def pick(path, ref):
-    names = _path_names(path)
+    names = pytree_npz.path_names(path)
     if any(names[:len(k)] == k for k in keep):
       return ref
     try:

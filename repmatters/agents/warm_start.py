@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from repmatters import pytree_npz
 from repmatters import quiet_logs
 from repmatters.agents import checkpoint as checkpoint_lib
 
@@ -50,20 +51,6 @@ def _kept(names: Tuple[str, ...]) -> bool:
   return _under(names, KEPT) and not _under(names, checkpoint_lib.PER_ENV_FIELDS)
 
 
-def _flat(tree: Any) -> Dict[Tuple[str, ...], Any]:
-  leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
-  return {checkpoint_lib._path_names(p): x for p, x in leaves}  # pylint: disable=protected-access
-
-
-def _half_if_exact_enough(x: np.ndarray) -> np.ndarray:
-  """float16 when x is float32 and finite within float16's range, else x."""
-  if x.dtype != np.float32 or x.size == 0:
-    return x
-  if not np.all(np.isfinite(x)) or np.max(np.abs(x)) >= np.finfo(np.float16).max:
-    return x
-  return x.astype(np.float16)
-
-
 def export(workdir: str, path: str) -> Dict[str, Any]:
   """Writes the warm start of `workdir`'s newest checkpoint to `path` (.npz); returns its meta."""
   directory = os.path.join(workdir, "checkpoints")
@@ -82,11 +69,11 @@ def export(workdir: str, path: str) -> Dict[str, Any]:
   finally:
     ckpt.close()
   arrays = {}
-  for names, x in _flat(raw).items():
+  for names, x in pytree_npz.flat(raw).items():
     if not _kept(names):
       continue
     x = np.asarray(x)
-    arrays["/".join(names)] = _half_if_exact_enough(x) if _under(names, HALF) else x
+    arrays["/".join(names)] = pytree_npz.half_if_exact_enough(x) if _under(names, HALF) else x
   missing = [p for p in KEPT if not any(k.split("/")[:len(p)] == list(p) for k in arrays)]
   if missing:
     raise ValueError("checkpoint of %s lacks %s" % (workdir, ["/".join(p) for p in missing]))
@@ -136,7 +123,7 @@ def apply(state: Any, path: str) -> Tuple[Any, Dict[str, Any]]:
   used = set()
 
   def take(path_, ref):
-    names = checkpoint_lib._path_names(path_)  # pylint: disable=protected-access
+    names = pytree_npz.path_names(path_)
     source = names
     for target, tracked in TARGETS.items():
       if names[:len(target)] == target:

@@ -168,7 +168,11 @@ def make_from_meta(meta: Mapping[str, Any], size: Optional[str] = None) -> inter
 
 
 def load_meta(workdir: str, step: Optional[int] = None) -> Dict[str, Any]:
-  """The meta of the checkpoint in `workdir` (latest step by default); creates nothing."""
+  """The meta of the checkpoint in `workdir` (latest step by default), or of the export there
+  (`representations.export`); creates nothing."""
+  from repmatters.representations import export  # pylint: disable=import-outside-toplevel
+  if export.is_export(workdir) and not os.path.isdir(checkpoint_dir(workdir)):
+    return export.read(workdir)[1]
   ckpt = Checkpointer(checkpoint_dir(workdir), create=False)
   try:
     return ckpt.restore_meta(step)
@@ -191,9 +195,22 @@ def load_representation(workdir: str, size: Optional[str] = None, step: Optional
                         ) -> Tuple[interface.Representation, Any]:
   """(rep, params) of the checkpoint in `workdir` (selection applied for small / medium).
 
-  Opening it creates nothing (FileNotFoundError names a missing directory); `image_size`, when
-  given, must be the checkpoint's (ValueError naming both otherwise).
+  `workdir` may also be an export directory (`representations.export`: params in float16,
+  read back as float32). Opening it creates nothing (FileNotFoundError names a missing
+  directory); `image_size`, when given, must be the checkpoint's (ValueError naming both
+  otherwise).
   """
+  from repmatters.representations import export  # pylint: disable=import-outside-toplevel
+  if export.is_export(workdir) and not os.path.isdir(checkpoint_dir(workdir)):
+    if step is not None:
+      raise ValueError("%s is an export of one step; step=%d asks for a checkpoint" % (workdir, step))
+    arrays, meta = export.read(workdir)
+    check_image_size(meta, image_size, workdir)
+    rep = make_from_meta(meta, size)
+    s = int(meta["image_size"])
+    template = jax.eval_shape(lambda: rep.init(interface.rbg_key(0),
+                                               jnp.zeros((1, s, s, 3), jnp.uint8)))
+    return rep, export.params_like(template, arrays, where=workdir)
   ckpt = Checkpointer(checkpoint_dir(workdir), create=False)
   try:
     meta = ckpt.restore_meta(step)
