@@ -193,6 +193,14 @@ run_stage() {
       # LINK_<model>=<workdir> picks another workdir for a model (e.g. the beta sweep's best:
       # LINK_beta_vae_disentangled=rep_beta_vae_disentangled_beta4).
       mkdir -p "$RUNS/representations"
+      # REPS_FROM (e.g. docs/representations): an earlier visit's exports stand in for the
+      # models this visit did not train (rep_<...> as $RUNS/rep_<...>, others, such as the
+      # untrained models' ranges, as $RUNS/representations/<name>).
+      for d in ${REPS_FROM:+$REPS_FROM/*/}; do
+        d=$(cd "$d" && pwd); n=$(basename "$d")
+        case $n in rep_*) [ -e "$RUNS/$n" ] || ln -sfn "$d" "$RUNS/$n" ;;
+                   *) [ -e "$RUNS/representations/$n" ] || ln -sfn "$d" "$RUNS/representations/$n" ;; esac
+      done
       for m in beta_vae_disentangled monet transporter; do
         link="LINK_$m"; w=${!link:-rep_$m}
         [ -d "$RUNS/$w" ] && ln -sfn "../$w" "$RUNS/representations/$m"
@@ -267,9 +275,24 @@ run_stage() {
             --workdir="$RUNS/$w" --out="$RUNS/warm_starts/$w.npz" 2>&1 | tail -1
         done
       fi
+      # Exports of the trained representations (float16 params, meta, ranges; a few MB, for git:
+      # docs/representations/, which a later visit's study stage takes as REPS_FROM), and the
+      # ranges of the untrained ones the study stage computed.
+      if [ "${PACK_REPS:-1}" = 1 ] && [ -f experiments/export_representation.py ]; then
+        for c in "$RUNS"/rep_*/checkpoints; do
+          [ -d "$c" ] && [ ! -L "$(dirname "$c")" ] || continue
+          w=$(basename "$(dirname "$c")")
+          JAX_PLATFORMS=cpu timeout 120 python3 experiments/export_representation.py \
+            --workdir="$RUNS/$w" --out_dir="$RUNS/exports/$w" 2>&1 | tail -1
+        done
+        for d in "$RUNS"/representations/*/; do
+          [ -d "$d" ] && [ ! -L "${d%/}" ] && compgen -G "$d/range_*.json" > /dev/null || continue
+          mkdir -p "$RUNS/exports/$(basename "$d")" && cp "$d"/range_*.json "$RUNS/exports/$(basename "$d")/"
+        done
+      fi
       (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
          -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
-       ls warm_starts/*.npz 2>/dev/null >> /tmp/pack.list
+       ls warm_starts/*.npz exports/*/params.npz 2>/dev/null >> /tmp/pack.list
        for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
        ls suite_figures/*.png 2>/dev/null >> /tmp/pack.list
        # Logs over 4 MB (MuJoCo Warp repeats its solver-iteration warning) travel without it.
