@@ -33,8 +33,8 @@ flags.DEFINE_bool("sample_actions", False,
 flags.DEFINE_bool("scheduled", False,
                   "run the main task's episodes as SAC-Q acts: each segment's intention is the "
                   "one the checkpoint's scheduler table rates best given those run before")
-flags.DEFINE_integer("trace_envs", 0, "trace the first N main-task envs step by step (TCP and "
-                     "cube height, grasp, fingers, actions) into <output>_trace.csv")
+flags.DEFINE_integer("trace_envs", 0, "trace the first N main-task envs step by step (TCP, green "
+                     "and yellow cube positions, grasp, fingers, actions) into <output>_trace.csv")
 flags.DEFINE_multi_string("env_override", None, "evaluate with these sim settings (name=value, "
                           "e.g. impratio=10) set or replaced; the run's other settings stay")
 flags.DEFINE_integer("max_envs_per_call", 0, "envs per jitted evaluation call (0: 16 on the "

@@ -466,10 +466,15 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   return out
 
 
+# evaluate's trace columns (m; grasp 0/1; finger ticks), in the CSV's order after step, env.
+TRACE_COLUMNS = ("tcp_z", "green_z", "grasp", "finger_ticks", "tcp_x", "tcp_y", "green_x",
+                 "green_y", "yellow_x", "yellow_y", "yellow_z")
+
+
 def write_trace(trace: Dict[str, np.ndarray], path: str) -> None:
   """evaluate's 'trace' (leaves [T, n] or [T, n, A]) -> CSV, one row per (step, env)."""
   steps, n = np.asarray(trace["tcp_z"]).shape
-  scalars = ("tcp_z", "green_z", "grasp", "finger_ticks")
+  scalars = [k for k in TRACE_COLUMNS if k in trace]
   actions = np.asarray(trace["action"])
   header = ["step", "env"] + list(scalars) + ["action_%d" % i for i in range(actions.shape[-1])]
   os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)

@@ -400,6 +400,10 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
         facts = jax.vmap(env.privileged)(first)
         trace = {"tcp_z": facts["tcp"][:, 2], "green_z": facts["cube_pos"][:, 0, 2],
                  "grasp": facts["grasp"], "finger_ticks": facts["finger_ticks"],
+                 "tcp_x": facts["tcp"][:, 0], "tcp_y": facts["tcp"][:, 1],
+                 "green_x": facts["cube_pos"][:, 0, 0], "green_y": facts["cube_pos"][:, 0, 1],
+                 "yellow_x": facts["cube_pos"][:, 1, 0], "yellow_y": facts["cube_pos"][:, 1, 1],
+                 "yellow_z": facts["cube_pos"][:, 1, 2],
                  "action": action[:trace_envs]}
       return (stepped, alive, returns, success, success_any, tail, final_reward, intention,
               history), (frame, success, trace)

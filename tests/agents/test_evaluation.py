@@ -150,6 +150,8 @@ def test_trace_follows_the_first_envs_step_by_step(tmp_path):
   # The scan's step t records the state after the env's step k = t + 1.
   np.testing.assert_allclose(trace["tcp_z"], np.broadcast_to(np.arange(1, 13)[:, None], (12, 2)))
   np.testing.assert_allclose(trace["finger_ticks"], 2.0 * trace["tcp_z"])
+  np.testing.assert_allclose(trace["yellow_z"], trace["green_z"])
+  np.testing.assert_allclose(trace["tcp_x"], trace["green_z"])  # (the point's x, both)
   assert set(np.unique(trace["grasp"])) <= {0.0, 1.0}
   assert np.all(np.abs(trace["action"]) <= 1.0)
   # The cube height is the point's x, and step t's action moved it from step t - 1's.
@@ -161,7 +163,8 @@ def test_trace_follows_the_first_envs_step_by_step(tmp_path):
   path = str(tmp_path / "trace.csv")
   runner.write_trace(trace, path)
   rows = open(path).read().splitlines()
-  assert rows[0] == "step,env,tcp_z,green_z,grasp,finger_ticks,action_0,action_1"
+  assert rows[0] == ("step,env,tcp_z,green_z,grasp,finger_ticks,tcp_x,tcp_y,green_x,green_y,"
+                     "yellow_x,yellow_y,yellow_z,action_0,action_1")
   assert len(rows) == 1 + 12 * 2 and rows[3].startswith("1,0,2,")
 
 
