@@ -225,3 +225,45 @@ def test_agents_start_new_workdirs_from_warm_starts(tmp_path):
   push = [c for c in calls if "--task=push" in c]
   assert len(lift) == 1 and "--warm_start=%s/agent_lift.npz" % warm in lift[0], calls
   assert len(push) == 1 and "--warm_start" not in push[0], calls
+
+
+def test_pack_exports_trained_representations_and_untrained_ranges(tmp_path):
+  # A stand-in python3: export_representation.py writes its two files into --out_dir.
+  path = _stand_in_python(tmp_path, 'for a in "$@"; do case $a in --out_dir=*) d=${a#--out_dir=};'
+                          ' mkdir -p "$d"; echo npz > "$d/params.npz"; echo "{}" > "$d/meta.json";;'
+                          ' esac; done; echo "$@" >> "%s"' % (tmp_path / "calls"))
+  runs = tmp_path / "visit"
+  (runs / "rep_monet/checkpoints/2250").mkdir(parents=True)
+  (runs / "representations/colour_segmentation").mkdir(parents=True)
+  (runs / "representations/colour_segmentation/range_small.json").write_text("{}")
+  (runs / "elsewhere").mkdir()
+  os.symlink(runs / "elsewhere", runs / "representations/monet")  # a link: not copied again
+  out = tmp_path / "out"
+  proc = _suite(tmp_path, runs, out, "pack", PACK_CHECKPOINTS="0", PATH=path)
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  calls = [c for c in (tmp_path / "calls").read_text().splitlines() if "export_rep" in c]
+  assert calls == ["experiments/export_representation.py --workdir=%s/rep_monet "
+                   "--out_dir=%s/exports/rep_monet" % (runs, runs)]
+  with tarfile.open(out / "runs.tar.gz") as tar:
+    names = set(tar.getnames())
+  assert {"exports/rep_monet/params.npz", "./exports/rep_monet/meta.json",
+          "./exports/colour_segmentation/range_small.json"} <= names, names
+  assert not any("exports/monet" in n for n in names)
+
+
+def test_study_takes_an_earlier_visits_exports(tmp_path):
+  """REPS_FROM: exported models stand in for untrained workdirs; this visit's win."""
+  path = _stand_in_python(tmp_path, ":")
+  reps = tmp_path / "docs_reps"
+  for d in ("rep_monet", "rep_transporter", "colour_segmentation"):
+    (reps / d).mkdir(parents=True)
+  runs = tmp_path / "visit"
+  (runs / "rep_transporter").mkdir(parents=True)  # trained this visit
+  proc = _suite(tmp_path, runs, tmp_path / "out", "study", REPS_FROM=str(reps), PATH=path)
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert os.readlink(runs / "rep_monet") == str(reps / "rep_monet")
+  assert not os.path.islink(runs / "rep_transporter")
+  links = runs / "representations"
+  assert os.readlink(links / "monet") == "../rep_monet"
+  assert os.readlink(links / "transporter") == "../rep_transporter"
+  assert os.readlink(links / "colour_segmentation") == str(reps / "colour_segmentation")
