@@ -9,6 +9,7 @@
 #                         $REP_S seconds (held-out bar metrics every $REP_EVAL_EVERY_S s into
 #                         evals.csv), then (at once) evaluate_representation.py and
 #                         embedding_range.py;
+#   untrained_ranges      embedding ranges of colour segmentation and random projection
 #   study                 a slice of the paper's studies through run_sweep.py (see the stage;
 #                         STUDY_POPULATION=1 trains each run's seeds as one program)
 #   popbench              benchmark_agent.py: training throughput of populations $POP_SIZES
@@ -182,6 +183,23 @@ run_stage() {
         echo "== $item"; tail -c 300 "$RUNS/$w.log"; echo
         grep -v -E "^Module|took .* ms|^I1|embedding range" "$RUNS/${w}_eval.log" | tail -30
       done ;;
+    untrained_ranges)
+      # Embedding ranges of the untrained models (colour segmentation: one model; random
+      # projection: one per size) on this visit's dataset, where run_sweep.py looks for them
+      # ($RUNS/representations/<name>[_<size>]); the pack keeps them for later visits (REPS_FROM).
+      pids=()
+      for size in ${RANGE_SIZES:-small medium}; do
+        for d in colour_segmentation random_projection_$size; do
+          mkdir -p "$RUNS/representations/$d"
+          XLA_PYTHON_CLIENT_MEM_FRACTION=${RANGE_MEM_FRACTION:-0.2} timeout 150 \
+            python3 experiments/embedding_range.py --model=${d%_$size} --size=$size \
+            --representation_dir="$RUNS/representations/$d" --dataset_dir="$RUNS/dataset" \
+            --num_batches=${RANGE_BATCHES:-40} > "$RUNS/representations/$d/range_$size.log" 2>&1 &
+          pids+=($!)
+        done
+      done
+      wait_all "${pids[@]}"; echo "untrained_ranges rc=$?"
+      tail -n 2 "$RUNS"/representations/*/range_*.log ;;
     study)
       # $STUDY_FLAGS: more train_agent flags for every run (e.g. "--eval_every_chunks=6"; since
       # session 11 train_agent's default is the 32 updates per iteration lift learned with).

@@ -267,3 +267,27 @@ def test_study_takes_an_earlier_visits_exports(tmp_path):
   assert os.readlink(links / "monet") == "../rep_monet"
   assert os.readlink(links / "transporter") == "../rep_transporter"
   assert os.readlink(links / "colour_segmentation") == str(reps / "colour_segmentation")
+
+
+def test_untrained_ranges_go_where_run_sweep_looks(tmp_path):
+  path = _stand_in_python(tmp_path, 'echo "$@" >> "%s"' % (tmp_path / "calls"))
+  runs = tmp_path / "visit"
+  proc = _suite(tmp_path, runs, tmp_path / "out", "untrained_ranges", PATH=path)
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  calls = [c for c in (tmp_path / "calls").read_text().splitlines() if "embedding_range" in c]
+  got = sorted(c.split("--model=")[1].split()[0] + ":" + c.split("--size=")[1].split()[0] + ":"
+               + os.path.relpath(c.split("--representation_dir=")[1].split()[0], runs)
+               for c in calls)
+  assert got == ["colour_segmentation:medium:representations/colour_segmentation",
+                 "colour_segmentation:small:representations/colour_segmentation",
+                 "random_projection:medium:representations/random_projection_medium",
+                 "random_projection:small:representations/random_projection_small"]
+  # the directories run_sweep.py --missing_ranges names for these models
+  sys.path.insert(0, ROOT)
+  from experiments import sweeps  # pylint: disable=import-outside-toplevel
+  dirs = {r.representation_dir(str(runs / "representations"))
+          for r in sweeps.resolve("aux_tasks")[1] if r.representation in
+          ("colour_segmentation", "random_projection")}
+  assert dirs <= {str(runs / "representations" / d) for d in
+                  ("colour_segmentation", "random_projection_small", "random_projection_medium")}
+  assert dirs
