@@ -19,8 +19,6 @@ import os
 import zipfile
 from typing import Any, Dict, Sequence, Tuple
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from repmatters import pytree_npz
@@ -120,28 +118,13 @@ def apply(state: Any, path: str) -> Tuple[Any, Dict[str, Any]]:
   start at `path`. Raises ValueError where a leaf is missing or has another shape (another
   task's head count, other inputs) and where the warm start holds leaves the program lacks."""
   arrays, meta = read(path)
-  used = set()
 
-  def take(path_, ref):
-    names = pytree_npz.path_names(path_)
-    source = names
+  def source(names):
     for target, tracked in TARGETS.items():
       if names[:len(target)] == target:
-        source = tracked + names[len(target):]
-    if not _kept(source):
-      return ref
-    key = "/".join(source)
-    if key not in arrays:
-      raise ValueError("warm start %s has no %s" % (path, key))
-    x = arrays[key]
-    if x.shape != ref.shape:
-      raise ValueError("warm start %s: %s has shape %s, this program's %s (another task or "
-                       "inputs?)" % (path, key, x.shape, ref.shape))
-    used.add(key)
-    return jnp.asarray(x, ref.dtype)
+        names = tracked + names[len(target):]
+    return names if _kept(names) else None
 
-  out = jax.tree_util.tree_map_with_path(take, state)
-  extra = sorted(set(arrays) - used)
-  if extra:
-    raise ValueError("warm start %s holds leaves this program lacks: %s" % (path, extra[:5]))
+  out = pytree_npz.fill(state, arrays, "warm start %s" % path, "this program", source,
+                        hint=" (another task or inputs?)")
   return out, meta

@@ -22,8 +22,6 @@ import shutil
 import zipfile
 from typing import Any, Dict, Tuple
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from repmatters import pytree_npz
@@ -101,21 +99,4 @@ def read(directory: str) -> Tuple[Dict[str, np.ndarray], Dict[str, Any]]:
 def params_like(template: Any, arrays: Dict[str, np.ndarray], where: str = "") -> Any:
   """`template`'s structure (arrays or ShapeDtypeStructs) filled from `arrays`, in its dtypes.
   ValueError for a missing leaf, another shape, or leaves the template lacks."""
-  used = set()
-
-  def take(path, ref):
-    key = "/".join(pytree_npz.path_names(path))
-    if key not in arrays:
-      raise ValueError("export %s has no %s" % (where, key))
-    x = arrays[key]
-    if tuple(x.shape) != tuple(ref.shape):
-      raise ValueError("export %s: %s has shape %s, the model's %s"
-                       % (where, key, x.shape, tuple(ref.shape)))
-    used.add(key)
-    return jnp.asarray(x, ref.dtype)
-
-  out = jax.tree_util.tree_map_with_path(take, template)
-  extra = sorted(set(arrays) - used)
-  if extra:
-    raise ValueError("export %s holds leaves the model lacks: %s" % (where, extra[:5]))
-  return out
+  return pytree_npz.fill(template, arrays, "export %s" % where, "the model")
