@@ -295,7 +295,7 @@ run_stage() {
       fi
       # Exports of the trained representations (float16 params, meta, ranges; a few MB, for git:
       # docs/representations/, which a later visit's study stage takes as REPS_FROM), and the
-      # ranges of the untrained ones the study stage computed.
+      # ranges of the untrained ones (untrained_ranges or the study stage computed them).
       if [ "${PACK_REPS:-1}" = 1 ]; then
         for c in "$RUNS"/rep_*/checkpoints; do
           [ -d "$c" ] && [ ! -L "$(dirname "$c")" ] || continue

@@ -1,6 +1,6 @@
 #!/bin/bash
 # Repack the staged warp-lang wheel (../shared/device/stage.sh --warp: .device-w0..3) into a
-# 2-part bundle for the GPU machine: the installed tree (warp/, warp_lang-*.dist-info) without
+# bundle in parts for the GPU machine: the installed tree (warp/, warp_lang-*.dist-info) without
 # warp-clang.so (the CPU JIT; warp runs without it, CUDA kernels go through NVRTC in warp.so),
 # examples and tests, as tar.xz (~79 MB instead of the wheel's 149 MB) in parts (default two, 30 +
 # 49 MB), so one device call can carry .device/ (the other wheels, ~18 MB) plus part 0, the next
