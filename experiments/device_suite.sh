@@ -54,6 +54,15 @@ rep_workdir() { local opts=""; [[ $1 == *:* ]] && opts=_$(echo "${1#*:}" | tr -d
 rep_flags() { [[ $1 == *:* ]] && echo "${1#*:}" | tr ',' '\n' | sed 's/^/--/' | tr '\n' ' '; true; }
 # Lines that drown a stage's table: module load times, MuJoCo Warp's solver-iteration warnings.
 WARP_NOISE="^Module|took .* ms|iterations limit reached|To disable the print warning"
+# The embedding range of model $1 at size $2 on $RUNS/dataset, into directory $3 (log beside it).
+# Several run at once: each gets a share of the GPU (two at XLA's default 75% ran out of memory,
+# session 10).
+range_job() {
+  mkdir -p "$3"
+  XLA_PYTHON_CLIENT_MEM_FRACTION=${RANGE_MEM_FRACTION:-0.2} timeout 150 \
+    python3 experiments/embedding_range.py --model="$1" --size="$2" --representation_dir="$3" \
+    --dataset_dir="$RUNS/dataset" --num_batches=${RANGE_BATCHES:-40} > "$3/range_$2.log" 2>&1
+}
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 run_stage() {
   local stage=$1 pids
@@ -190,11 +199,7 @@ run_stage() {
       pids=()
       for size in ${RANGE_SIZES:-small medium}; do
         for d in colour_segmentation random_projection_$size; do
-          mkdir -p "$RUNS/representations/$d"
-          XLA_PYTHON_CLIENT_MEM_FRACTION=${RANGE_MEM_FRACTION:-0.2} timeout 150 \
-            python3 experiments/embedding_range.py --model=${d%_$size} --size=$size \
-            --representation_dir="$RUNS/representations/$d" --dataset_dir="$RUNS/dataset" \
-            --num_batches=${RANGE_BATCHES:-40} > "$RUNS/representations/$d/range_$size.log" 2>&1 &
+          range_job "${d%_$size}" "$size" "$RUNS/representations/$d" &
           pids+=($!)
         done
       done
@@ -239,13 +244,7 @@ run_stage() {
       fi
       while read -r m size d; do
         [ -n "$m" ] || continue
-        mkdir -p "$d"
-        # Several at once: each gets a share of the GPU (two at XLA's default 75% ran out of
-        # memory, session 10).
-        XLA_PYTHON_CLIENT_MEM_FRACTION=${RANGE_MEM_FRACTION:-0.2} timeout 150 \
-          python3 experiments/embedding_range.py --model=$m --size=$size \
-          --representation_dir="$d" --dataset_dir="$RUNS/dataset" \
-          --num_batches=${RANGE_BATCHES:-40} > "$d/range_$size.log" 2>&1 &
+        range_job "$m" "$size" "$d" &
         pids+=($!)
       done < /tmp/missing_ranges.txt
       wait_all "${pids[@]}" || echo "an embedding range failed (representations/*/range_*.log)"

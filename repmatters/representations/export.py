@@ -39,14 +39,13 @@ def is_export(directory: str) -> bool:
 def export(workdir: str, out_dir: str) -> Dict[str, Any]:
   """Writes the export of `workdir`'s newest checkpoint into `out_dir`; returns its meta."""
   from repmatters.representations import train  # pylint: disable=import-outside-toplevel
-  rep, params = train.load_representation(workdir)  # full size: no selection applied
-  meta = train.load_meta(workdir)
+  rep, params, meta, step = train.load_checkpoint(workdir)  # its own size: no selection applied
   arrays = {"/".join(names): pytree_npz.half_if_exact_enough(np.asarray(x))
             for names, x in pytree_npz.flat(params).items()}
   halves = sum(a.dtype == np.float16 for a in arrays.values())
   meta = dict(meta)
   meta["export"] = {"format": FORMAT, "source": os.path.abspath(workdir),
-                    "checkpoint_step": int(_latest_step(workdir)),
+                    "checkpoint_step": step,
                     "leaves": len(arrays), "float16_leaves": int(halves),
                     "param_count": int(sum(a.size for a in arrays.values()))}
   os.makedirs(out_dir, exist_ok=True)
@@ -64,15 +63,6 @@ def export(workdir: str, out_dir: str) -> Dict[str, Any]:
   info = dict(meta["export"], name=rep.name, out_dir=os.path.abspath(out_dir), ranges=copied,
               bytes=os.path.getsize(os.path.join(out_dir, PARAMS_FILE)))
   return info
-
-
-def _latest_step(workdir: str) -> int:
-  from repmatters.representations import train  # pylint: disable=import-outside-toplevel
-  ckpt = train.Checkpointer(train.checkpoint_dir(workdir), create=False)
-  try:
-    return ckpt.latest_step()
-  finally:
-    ckpt.close()
 
 
 def read(directory: str) -> Tuple[Dict[str, np.ndarray], Dict[str, Any]]:

@@ -167,11 +167,17 @@ def make_from_meta(meta: Mapping[str, Any], size: Optional[str] = None) -> inter
   return rep
 
 
+def _is_export_only(workdir: str) -> bool:
+  """Whether `workdir` holds an export (`representations.export`) and no checkpoints."""
+  from repmatters.representations import export  # pylint: disable=import-outside-toplevel
+  return export.is_export(workdir) and not os.path.isdir(checkpoint_dir(workdir))
+
+
 def load_meta(workdir: str, step: Optional[int] = None) -> Dict[str, Any]:
   """The meta of the checkpoint in `workdir` (latest step by default), or of the export there
   (`representations.export`); creates nothing."""
-  from repmatters.representations import export  # pylint: disable=import-outside-toplevel
-  if export.is_export(workdir) and not os.path.isdir(checkpoint_dir(workdir)):
+  if _is_export_only(workdir):
+    from repmatters.representations import export  # pylint: disable=import-outside-toplevel
     return export.read(workdir)[1]
   ckpt = Checkpointer(checkpoint_dir(workdir), create=False)
   try:
@@ -200,19 +206,29 @@ def load_representation(workdir: str, size: Optional[str] = None, step: Optional
   directory); `image_size`, when given, must be the checkpoint's (ValueError naming both
   otherwise).
   """
+  if not _is_export_only(workdir):
+    rep, params, _, _ = load_checkpoint(workdir, size, step, image_size)
+    return rep, params
   from repmatters.representations import export  # pylint: disable=import-outside-toplevel
-  if export.is_export(workdir) and not os.path.isdir(checkpoint_dir(workdir)):
-    if step is not None:
-      raise ValueError("%s is an export of one step; step=%d asks for a checkpoint" % (workdir, step))
-    arrays, meta = export.read(workdir)
-    check_image_size(meta, image_size, workdir)
-    rep = make_from_meta(meta, size)
-    s = int(meta["image_size"])
-    template = jax.eval_shape(lambda: rep.init(interface.rbg_key(0),
-                                               jnp.zeros((1, s, s, 3), jnp.uint8)))
-    return rep, export.params_like(template, arrays, where=workdir)
+  if step is not None:
+    raise ValueError("%s is an export of one step; step=%d asks for a checkpoint" % (workdir, step))
+  arrays, meta = export.read(workdir)
+  check_image_size(meta, image_size, workdir)
+  rep = make_from_meta(meta, size)
+  s = int(meta["image_size"])
+  template = jax.eval_shape(lambda: rep.init(interface.rbg_key(0),
+                                             jnp.zeros((1, s, s, 3), jnp.uint8)))
+  return rep, export.params_like(template, arrays, where=workdir)
+
+
+def load_checkpoint(workdir: str, size: Optional[str] = None, step: Optional[int] = None,
+                    image_size: Optional[int] = None
+                    ) -> Tuple[interface.Representation, Any, Dict[str, Any], int]:
+  """(rep, params, meta, step) of the checkpoint in `workdir` at `step` (default the latest),
+  read in one pass; the checks of `load_representation`."""
   ckpt = Checkpointer(checkpoint_dir(workdir), create=False)
   try:
+    step = ckpt.latest_step() if step is None else step
     meta = ckpt.restore_meta(step)
     check_image_size(meta, image_size, workdir)
     rep = make_from_meta(meta, size)
@@ -222,7 +238,7 @@ def load_representation(workdir: str, size: Optional[str] = None, step: Optional
     state = ckpt.restore(template, step)
   finally:
     ckpt.close()
-  return rep, state.params
+  return rep, state.params, meta, int(step)
 
 
 def data_parallel(state: TrainState, num_devices: int):

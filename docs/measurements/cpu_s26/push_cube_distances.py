@@ -20,14 +20,14 @@ for r in csv.DictReader(opener(sys.argv[1], "rt")):
   rows[int(r["env"])].append({k: float(v) for k, v in r.items()})
 out = []
 for env, rs in sorted(rows.items()):
-  rec = {"env": env}
+  rec = {"env": env, "series": {}}
   for i, cube in enumerate(("green", "yellow")):
-    d = [np.hypot(r[cube + "_x"] - targets[i][0], r[cube + "_y"] - targets[i][1]) for r in rs]
+    d = [float(np.hypot(r[cube + "_x"] - targets[i][0], r[cube + "_y"] - targets[i][1]))
+         for r in rs]
     rec[cube] = {"start": d[0], "min": min(d), "end": d[-1], "on_target_end": d[-1] < 0.02}
+    rec["series"][cube] = d
   tg = [np.hypot(r["tcp_x"] - r["green_x"], r["tcp_y"] - r["green_y"]) for r in rs]
   rec["tcp_to_green_min"] = min(tg)
-  rec["series"] = {c: [float(np.hypot(r[c + "_x"] - targets[i][0], r[c + "_y"] - targets[i][1]))
-                       for r in rs] for i, c in enumerate(("green", "yellow"))}
   out.append(rec)
   print("env %d: green %.3f -> min %.3f -> end %.3f m | yellow %.3f -> min %.3f -> end %.3f m | "
         "TCP to green min %.3f m" % (env, rec["green"]["start"], rec["green"]["min"],
