@@ -6,7 +6,9 @@ Runs one episode per env with the mean action of each task's policy (the main ta
 prints and writes JSON (default <workdir>/eval_<env_steps>.json) with the success rate and the
 mean return per task (and each task's success at every step, `success_by_step`); --gif saves
 the cameras of one main-task episode, --plot draws the success by step. --scheduled runs the
-main task's episodes through the learned SAC-Q table instead (greedy intention per segment).
+main task's episodes through the learned SAC-Q table instead (greedy intention per segment);
+--schedule=reach_yellow,match_positions,reach_green runs them through that fixed plan (one task
+per segment, the last held to the end), with any scheduler, to see what a schedule would give.
 """
 
 import repmatters  # noqa: F401  (sets XLA flags before jax is imported)
@@ -33,6 +35,9 @@ flags.DEFINE_bool("sample_actions", False,
 flags.DEFINE_bool("scheduled", False,
                   "run the main task's episodes as SAC-Q acts: each segment's intention is the "
                   "one the checkpoint's scheduler table rates best given those run before")
+flags.DEFINE_list("schedule", None, "run the main task's episodes through this fixed plan: "
+                  "task names, one per segment of switch_every steps (the last one holds to the "
+                  "episode's end); not with --scheduled")
 flags.DEFINE_integer("trace_envs", 0, "trace the first N main-task envs step by step (TCP, green "
                      "and yellow cube positions, grasp, fingers, actions) into <output>_trace.csv")
 flags.DEFINE_multi_string("env_override", None, "evaluate with these sim settings (name=value, "
@@ -51,8 +56,9 @@ def plot_success_by_step(out, path: str) -> None:
   import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
   fig, ax = plt.subplots(figsize=(7, 3.2))
   for name, task in out["tasks"].items():
-    label = ("scheduled by the SAC-Q table" if out["intentions"] == "scheduled"
-             else "%s policy" % name)
+    label = {"scheduled": "scheduled by the SAC-Q table",
+             "fixed schedule": "schedule %s" % " > ".join(out.get("schedule", ()))}.get(
+                 out["intentions"], "%s policy" % name)
     ax.plot(task["success_by_step"], label="%s (%s actions)" % (label, out["actions"]))
   ax.set_xlabel("episode step")
   ax.set_ylabel("%s success (fraction of %d envs)" % (out.get("main_task", "main-task"),
@@ -77,7 +83,8 @@ def main(argv):
                               sample_actions=FLAGS.sample_actions,
                               scheduled=FLAGS.scheduled, trace_envs=FLAGS.trace_envs,
                               env_overrides=FLAGS.env_override,
-                              max_envs_per_call=FLAGS.max_envs_per_call)
+                              max_envs_per_call=FLAGS.max_envs_per_call,
+                              schedule=FLAGS.schedule)
   if FLAGS.plot:
     plot_success_by_step(out, FLAGS.plot)
     out["plot"] = FLAGS.plot

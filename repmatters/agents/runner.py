@@ -396,11 +396,15 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
                    sample_actions: bool = False, scheduled: bool = False,
                    trace_envs: int = 0,
                    env_overrides: Optional[Sequence[str]] = None,
-                   max_envs_per_call: int = 0) -> Dict[str, Any]:
+                   max_envs_per_call: int = 0,
+                   schedule: Optional[Sequence[str]] = None) -> Dict[str, Any]:
   """Greedy (or, with sample_actions, stochastic) evaluation of the newest checkpoint of a
   workdir; writes JSON (and a GIF). With `scheduled`, the main task's episodes run the
   intentions the checkpoint's SAC-Q table rates best, segment by segment (train.make_train's
-  evaluate), and the JSON counts the intention sequences run. env_overrides (name=value) set or
+  evaluate), and the JSON counts the intention sequences run. `schedule` (task names, one per
+  segment; the last holds to the episode's end) runs the main task's episodes through that fixed
+  plan instead, with any scheduler (what would the agent do if its scheduler chose so?).
+  env_overrides (name=value) set or
   replace the sim settings the run trained with; the others stay. max_envs_per_call: envs per
   jitted call (0: 16 on the CPU, where larger batches deadlock, chunked_eval.py; all at once
   elsewhere; < 0: all at once everywhere)."""
@@ -408,6 +412,9 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
     raise ValueError("num_envs=%d must be >= 1 (evaluation episodes per task)" % num_envs)
   if not 0 <= trace_envs <= num_envs:
     raise ValueError("trace_envs=%d must lie in [0, num_envs=%d]" % (trace_envs, num_envs))
+  if schedule and scheduled:
+    raise ValueError("give either scheduled (the learned table's plan) or a fixed schedule, "
+                     "not both")
   spec = experiment.read_spec(workdir)
   if spec is None:
     raise FileNotFoundError("no %s in %s" % (experiment.SPEC_FILE, workdir))
@@ -431,9 +438,16 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
                        "with" % workdir)
     q_table = jnp.asarray(checkpointer.restore_scheduler()["q_table"])
   checkpointer.close()
+  names = list(trainer.task_names)
+  if schedule:
+    unknown = [n for n in schedule if n not in names]
+    if unknown:
+      raise ValueError("schedule tasks %s are not tasks of %s; its tasks: %s"
+                       % (unknown, workdir, ", ".join(names)))
+    q_table = jnp.asarray(trainer.scheduler.plan_table([names.index(n) for n in schedule]))
   main = trainer.inputs.main_task
   others = tuple(t for t in range(len(trainer.task_names)) if t != main)
-  tasks = (main,) + (others if all_tasks and not scheduled else ())
+  tasks = (main,) + (others if all_tasks and q_table is None else ())
   start = time.time()
   results = chunked_eval.evaluate_in_chunks(
       trainer.evaluate, policy["policy_params"], policy["normalizer"], key, num_envs,
@@ -444,10 +458,12 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   out["num_envs_per_task"] = num_envs
   out["envs_per_call"] = chunked_eval.call_sizes(num_envs, tasks, max_envs_per_call)[0] * len(tasks)
   out["actions"] = "sampled" if sample_actions else "greedy"
-  out["intentions"] = "scheduled" if scheduled else "one task per episode"
+  out["intentions"] = ("scheduled" if scheduled else "fixed schedule" if schedule
+                       else "one task per episode")
   out["env_overrides"] = list(spec.env_overrides)
-  if scheduled:
-    names = trainer.task_names
+  if schedule:
+    out["schedule"] = list(schedule)
+  if q_table is not None:
     sequences = collections.Counter(" > ".join(names[t] for t in row if t >= 0)
                                     for row in np.asarray(results["intentions"]))
     out["scheduled_sequences"] = dict(sequences.most_common())

@@ -145,6 +145,25 @@ class Scheduler:
     q = state.q_table[self._table_index(stand_in), segment, code]  # [N, K]
     return jnp.where((stand_in >= 0)[:, None], q / self.temperature, 0.0)
 
+  def plan_table(self, plan) -> np.ndarray:
+    """f32[1, H, P, K]: a table whose greedy schedule (the evaluation's, argmax per row) runs
+    `plan` (task indices, one per segment from the first; the last one holds for the segments
+    after it) whatever ran before: each row of segment h is one-hot at plan[h]."""
+    plan = [int(t) for t in plan]
+    if not plan:
+      raise ValueError("a schedule needs at least one intention")
+    if len(plan) > self.num_segments:
+      raise ValueError("a schedule of %d intentions is longer than the episode's %d segments "
+                       "(%d steps, a switch every %d)" % (len(plan), self.num_segments,
+                                                          self.episode_length, self.switch_every))
+    bad = [t for t in plan if not 0 <= t < self.num_tasks]
+    if bad:
+      raise ValueError("schedule intentions %s out of range [0, %d)" % (bad, self.num_tasks))
+    plan = plan + plan[-1:] * (self.num_segments - len(plan))
+    table = np.zeros((1, self.num_segments, self.num_prefixes, self.num_tasks), np.float32)
+    table[0, np.arange(self.num_segments), :, plan] = 1.0
+    return table
+
   def pinned(self, num_envs: int) -> jax.Array:
     """bool[N]: envs that execute the main task for whole episodes (the first ones)."""
     return jnp.arange(num_envs) < int(round(self.main_task_fraction * num_envs))

@@ -95,6 +95,10 @@ def test_evaluation_checks_its_envs_first_and_makes_its_output_folder(tmp_path):
   runner.run_training(SPEC, workdir, PER_CHUNK, progress=False)
   with pytest.raises(ValueError, match=r"num_envs=0 must be >= 1"):
     runner.run_evaluation(workdir, num_envs=0)
+  with pytest.raises(ValueError, match="either scheduled .* or a fixed schedule"):
+    runner.run_evaluation(workdir, num_envs=2, scheduled=True, schedule=["reach"])
+  with pytest.raises(ValueError, match=r"schedule tasks \['lift'\] are not tasks of .*; its tasks: "):
+    runner.run_evaluation(workdir, num_envs=2, schedule=["lift"])
   output = str(tmp_path / "new" / "folder" / "eval.json")
   out = runner.run_evaluation(workdir, num_envs=2, all_tasks=False, output=output)
   assert out["json"] == output and os.path.isfile(output)

@@ -231,3 +231,23 @@ def test_per_env_fields_are_exactly_those_with_a_leading_env_axis(kind):
   leading = {f.name for f in dataclasses.fields(state)
              if getattr(state, f.name).ndim and getattr(state, f.name).shape[0] == num_envs}
   assert leading == set(schedulers.PER_ENV_FIELDS)
+
+
+@pytest.mark.parametrize("kind", ["uniform", "sacq", "sacq_improved"])
+def test_plan_table_rates_the_plan_best_after_any_prefix(kind):
+  sched = Scheduler(kind, num_tasks=3, main_task=2, episode_length=8, switch_every=2)
+  table = sched.plan_table([1, 0])   # segments 2 and 3 keep the last intention, 0
+  assert table.shape == (1, 4, sched.num_prefixes, 3) and table.dtype == np.float32
+  for h, wanted in enumerate([1, 0, 0, 0]):
+    assert np.all(np.argmax(table[0, h], axis=-1) == wanted)
+    assert np.all(table[0, h].sum(axis=-1) == 1.0)   # one-hot: every row counts as visited
+
+
+def test_plan_table_rejects_bad_plans():
+  sched = Scheduler("sacq", num_tasks=3, main_task=2, episode_length=8, switch_every=2)
+  with pytest.raises(ValueError, match="at least one"):
+    sched.plan_table([])
+  with pytest.raises(ValueError, match="longer than the episode's 4 segments"):
+    sched.plan_table([0, 1, 2, 0, 1])
+  with pytest.raises(ValueError, match=r"out of range \[0, 3\)"):
+    sched.plan_table([0, 3])
