@@ -92,6 +92,9 @@ run_stage() {
         local warm=""
         [ -n "${WARM_START_DIR:-}" ] && [ -f "$WARM_START_DIR/agent_$task.npz" ] \
           && warm="--warm_start=$WARM_START_DIR/agent_$task.npz" && echo "agent_$task: $warm"
+        # AGENT_FLAGS_<task> (e.g. AGENT_FLAGS_push="--override=scheduler_temperature=0.5"):
+        # more train_agent flags for that task's run alone, after $AGENT_FLAGS.
+        local own_flags="AGENT_FLAGS_$task"
         # --stop_after_s counts from the run's launch (build and compile included, since session
         # 24); the margin over AGENT_S covers the imports, the last chunk and the final save.
         XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout $(( ${AGENT_S:-300} + 300 )) \
@@ -99,7 +102,7 @@ run_stage() {
           --total_env_steps=1000000000 --workdir="$RUNS/agent_$task" --stop_after_s=${AGENT_S:-300} \
           --checkpoint_every_s=${AGENT_CKPT_S:-120} \
           --eval_every_chunks=${EVAL_EVERY:-5} --save_replay=false --progress=false \
-          --override=updates_per_iteration=${UPDATES:-32} $warm ${AGENT_FLAGS:-} \
+          --override=updates_per_iteration=${UPDATES:-32} $warm ${AGENT_FLAGS:-} ${!own_flags:-} \
           > "$RUNS/agent_$task.log" 2>&1 &
         pids+=($!)
       done
@@ -112,8 +115,11 @@ run_stage() {
       local eval_mem=${EVAL_MEM_FRACTION:-$(awk -v m="${MEM_FRACTION:-0.75}" 'BEGIN { print (m > 0.3) ? 0.3 : m }')}
       # AGENT_EVALS="" skips them (a call whose run the next call on the same machine resumes).
       local evals=${AGENT_EVALS-"eval_final:greedy eval_final_sampled:--sample_actions eval_final_scheduled:--scheduled"}
+      # AGENT_EVALS_<task>: more name:flag evaluations for that task alone (run even where
+      # AGENT_EVALS is ""), e.g. AGENT_EVALS_push="eval_green_first:--schedule=reach_green,match_positions".
+      task_evals() { local own="AGENT_EVALS_$1"; echo $evals ${!own:-}; }
       for task in ${TASKS:-lift}; do
-        for e in $evals; do
+        for e in $(task_evals $task); do
           rm -f "$RUNS/agent_$task/${e%%:*}.json"
           local flag=${e#*:}; [ "$flag" = greedy ] && flag=""
           XLA_PYTHON_CLIENT_MEM_FRACTION=$eval_mem timeout 150 python3 experiments/evaluate.py \
@@ -125,7 +131,7 @@ run_stage() {
       wait_all "${pids[@]}"
       for task in ${TASKS:-lift}; do
         echo "== $task"; tail -2 "$RUNS/agent_$task/chunks.csv"
-        for e in $evals; do e=${e%%:*}; echo "-- $e"
+        for e in $(task_evals $task); do e=${e%%:*}; echo "-- $e"
           if [ -f "$RUNS/agent_$task/$e.json" ]; then
             grep -E "\"(success_rate|success_any_rate|success_tail_rate|final_main_reward|main_return|env_steps)\"" "$RUNS/agent_$task/$e.json"
           else echo "no $e.json: the evaluation failed (agent_${task}_$e.log)"; fi

@@ -227,6 +227,30 @@ def test_agents_start_new_workdirs_from_warm_starts(tmp_path):
   assert len(push) == 1 and "--warm_start" not in push[0], calls
 
 
+def test_per_task_flags_and_evaluations_reach_that_task_alone(tmp_path):
+  path = _stand_in_python(tmp_path, 'echo "$@" >> "%s"' % (tmp_path / "calls"))
+  proc = _suite(tmp_path, tmp_path / "visit", tmp_path / "out", "agents", TASKS="push stack",
+                AGENT_EVALS="eval_final:greedy", AGENT_FLAGS="--seed=3",
+                AGENT_FLAGS_push="--override=scheduler_temperature=0.5",
+                AGENT_EVALS_push="eval_green_first:--schedule=reach_green,match_positions",
+                PATH=path)
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  calls = (tmp_path / "calls").read_text().splitlines()
+  train = {t: [c for c in calls if "train_agent.py --task=%s" % t in c] for t in ("push", "stack")}
+  assert len(train["push"]) == 1 and len(train["stack"]) == 1, calls
+  assert train["push"][0].endswith("--seed=3 --override=scheduler_temperature=0.5"), calls
+  assert "--seed=3" in train["stack"][0] and "temperature" not in train["stack"][0], calls
+  evals = [c for c in calls if "evaluate.py" in c]
+  push = [c for c in evals if "agent_push" in c]
+  stack = [c for c in evals if "agent_stack" in c]
+  assert len(push) == 2 and len(stack) == 1, evals
+  assert any("--schedule=reach_green,match_positions" in c and "eval_green_first.json" in c
+             for c in push), evals
+  assert "--schedule" not in stack[0], evals
+  # The summary names each task's evaluations (here all failed: the stand-in writes no JSON).
+  assert "no eval_green_first.json" in proc.stdout and proc.stdout.count("-- eval_final") == 2
+
+
 def test_pack_exports_trained_representations_and_untrained_ranges(tmp_path):
   # A stand-in python3: export_representation.py writes its two files into --out_dir.
   path = _stand_in_python(tmp_path, 'for a in "$@"; do case $a in --out_dir=*) d=${a#--out_dir=};'
