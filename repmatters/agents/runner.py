@@ -404,10 +404,9 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   evaluate), and the JSON counts the intention sequences run. `schedule` (task names, one per
   segment; the last holds to the episode's end) runs the main task's episodes through that fixed
   plan instead, with any scheduler (what would the agent do if its scheduler chose so?).
-  env_overrides (name=value) set or
-  replace the sim settings the run trained with; the others stay. max_envs_per_call: envs per
-  jitted call (0: 16 on the CPU, where larger batches deadlock, chunked_eval.py; all at once
-  elsewhere; < 0: all at once everywhere)."""
+  env_overrides (name=value) set or replace the sim settings the run trained with; the others
+  stay. max_envs_per_call: envs per jitted call (0: 16 on the CPU, where larger batches
+  deadlock, chunked_eval.py; all at once elsewhere; < 0: all at once everywhere)."""
   if num_envs < 1:
     raise ValueError("num_envs=%d must be >= 1 (evaluation episodes per task)" % num_envs)
   if not 0 <= trace_envs <= num_envs:
