@@ -103,14 +103,6 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
   for sequence in result["scheduled_sequences"]:
     assert len(sequence.split(" > ")) == 4  # 16 steps in segments of 4
 
-  # A fixed plan instead of the table (the last intention holds to the end).
-  _run(["experiments/evaluate.py", "--workdir=" + workdir, "--num_envs=4", "--schedule=near,right",
-        "--output=" + out_json], cache)
-  with open(out_json) as f:
-    result = json.load(f)
-  assert result["intentions"] == "fixed schedule" and result["schedule"] == ["near", "right"]
-  assert result["scheduled_sequences"] == {"near > right > right > right": 4}
-
   # What the improved SAC-Q scheduler learned, read back from the checkpoint.
   table_json = str(tmp_path / "scheduler_table.json")
   out, _ = _run(["experiments/scheduler_table.py", "--workdir=" + workdir,

@@ -102,6 +102,13 @@ def test_evaluation_checks_its_envs_first_and_makes_its_output_folder(tmp_path):
   output = str(tmp_path / "new" / "folder" / "eval.json")
   out = runner.run_evaluation(workdir, num_envs=2, all_tasks=False, output=output)
   assert out["json"] == output and os.path.isfile(output)
+  # A fixed plan instead of a table (the CLI's --schedule); its last task holds for the
+  # episode's second segment.
+  out = runner.run_evaluation(workdir, num_envs=2, schedule=["near"], output=output)
+  assert out["intentions"] == "fixed schedule" and out["schedule"] == ["near"]
+  assert out["scheduled_sequences"] == {"near > near": 2} and set(out["tasks"]) == {"reach"}
+  with pytest.raises(ValueError, match="longer than the episode's 2 segments"):
+    runner.run_evaluation(workdir, num_envs=2, schedule=["near", "right", "reach"])
 
 
 def test_a_missing_representation_checkpoint_leaves_no_workdir(tmp_path):
