@@ -54,14 +54,17 @@ rep_workdir() { local opts=""; [[ $1 == *:* ]] && opts=_$(echo "${1#*:}" | tr -d
 rep_flags() { [[ $1 == *:* ]] && echo "${1#*:}" | tr ',' '\n' | sed 's/^/--/' | tr '\n' ' '; true; }
 # Lines that drown a stage's table: module load times, MuJoCo Warp's solver-iteration warnings.
 WARP_NOISE="^Module|took .* ms|iterations limit reached|To disable the print warning"
-# The embedding range of model $1 at size $2 on $RUNS/dataset, into directory $3 (log beside it).
-# Several run at once: each gets a share of the GPU (two at XLA's default 75% ran out of memory,
-# session 10).
+# The embedding range of model $1 at size $2 on $RUNS/dataset, into directory $3; its log is
+# $3/range_$2.log, or appended to $4 when given. Several run at once: each gets a share of the GPU
+# (two at XLA's default 75% ran out of memory, session 10). RANGE_MEM_FRACTION, RANGE_TIMEOUT and
+# RANGE_BATCHES set its share, time limit and batches.
 range_job() {
   mkdir -p "$3"
-  XLA_PYTHON_CLIENT_MEM_FRACTION=${RANGE_MEM_FRACTION:-0.2} timeout 150 \
+  local log=${4:-$3/range_$2.log}
+  [ -n "${4:-}" ] || : > "$log"
+  XLA_PYTHON_CLIENT_MEM_FRACTION=${RANGE_MEM_FRACTION:-0.2} timeout ${RANGE_TIMEOUT:-150} \
     python3 experiments/embedding_range.py --model="$1" --size="$2" --representation_dir="$3" \
-    --dataset_dir="$RUNS/dataset" --num_batches=${RANGE_BATCHES:-40} > "$3/range_$2.log" 2>&1
+    --dataset_dir="$RUNS/dataset" --num_batches=${RANGE_BATCHES:-40} >> "$log" 2>&1
 }
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 run_stage() {
@@ -180,11 +183,10 @@ run_stage() {
           case $model in beta_vae_disentangled|monet|transporter) sizes=${RANGE_SIZES:-small medium} ;;
                          *) sizes=$(echo "$item" | sed -n 's/.*[:,]size=\([a-z]*\).*/\1/p')
                             sizes=${sizes:-${REP_SIZE:-full}} ;; esac
+          # The models' own share of the GPU, since they run beside each other; logs in the eval's.
           for size in $sizes; do
-            XLA_PYTHON_CLIENT_MEM_FRACTION=${MEM_FRACTION:-0.75} timeout 120 \
-              python3 experiments/embedding_range.py --model=$model --size=$size \
-              --representation_dir="$RUNS/$w" --dataset_dir="$RUNS/dataset" \
-              --num_batches=${RANGE_BATCHES:-100} >> "$RUNS/${w}_eval.log" 2>&1
+            RANGE_MEM_FRACTION=${MEM_FRACTION:-0.75} RANGE_TIMEOUT=120 \
+              RANGE_BATCHES=${RANGE_BATCHES:-100} range_job $model $size "$RUNS/$w" "$RUNS/${w}_eval.log"
           done ) &
         pids+=($!)
       done

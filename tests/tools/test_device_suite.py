@@ -62,17 +62,22 @@ def test_unpack_without_anything_to_restore_fails(tmp_path):
 
 
 def test_rep_model_items_carry_their_own_flags_and_workdirs(tmp_path):
-  """REP_MODELS="model:flag=value" trains, evaluates and ranges in rep_<model>_<flagvalue>."""
+  """REP_MODELS="model:flag=value" trains, evaluates and ranges in rep_<model>_<flagvalue>.
+
+  The stage's ranges run at the models' GPU share ($MEM_FRACTION) with 100 batches by default,
+  and their output goes into the model's eval log.
+  """
   bindir = tmp_path / "bin"
   bindir.mkdir()
   log = tmp_path / "calls.log"
   fake = bindir / "python3"
-  fake.write_text("#!/bin/bash\necho \"$*\" >> %s\n" % log)
+  fake.write_text("#!/bin/bash\necho \"mem=$XLA_PYTHON_CLIENT_MEM_FRACTION $*\" >> %s\n"
+                  "echo \"ran $1\"\n" % log)
   fake.chmod(0o755)
   runs = tmp_path / "runs_dev"
   proc = _suite(tmp_path, runs, tmp_path / "out", "reps",
                 REP_MODELS="transporter beta_vae_disentangled:beta=4 beta_vae_entangled:size=small",
-                REP_S="1",
+                REP_S="1", MEM_FRACTION="0.13",
                 PATH="%s:%s" % (bindir, os.environ["PATH"]))
   assert proc.returncode == 0, proc.stdout + proc.stderr
   calls = log.read_text().splitlines()
@@ -88,6 +93,12 @@ def test_rep_model_items_carry_their_own_flags_and_workdirs(tmp_path):
   assert any("rep_beta_vae_disentangled_beta4" in c for c in evals)
   ranges = [c for c in calls if "embedding_range.py" in c and "_beta4" in c]
   assert ranges and all("--model=beta_vae_disentangled " in c + " " for c in ranges)
+  all_ranges = [c for c in calls if "embedding_range.py" in c]
+  assert len(all_ranges) == 5   # small + medium of two shared models, one per-size model
+  assert all(c.startswith("mem=0.13 ") and "--num_batches=100" in c for c in all_ranges)
+  eval_log = (runs / "rep_transporter_eval.log").read_text().splitlines()
+  assert eval_log.count("ran experiments/embedding_range.py") == 2
+  assert "ran experiments/evaluate_representation.py" in eval_log
 
 
 def test_study_links_the_chosen_workdirs(tmp_path):
