@@ -358,21 +358,24 @@ if [ -n "${PACK_AT:-}" ]; then
   if [ "$(echo $PACK_AT | wc -w)" = 1 ] && [ "$PACK_AT" -gt 320 ] && [ "${PACK_EARLY:-1}" = 1 ]; then
     pack_times="$(( PACK_AT - 160 )) $PACK_AT"
   fi
-  rm -f /tmp/pack_at.busy
+  PACK_BUSY=$(mktemp -u /tmp/pack_at.busy.XXXXXX)   # this call's own (tests run suites at once)
   : > "$RUNS/pack_at.log"   # this call's packs only (RUNS stays on a warm machine)
   ( t0=$(date +%s)
     for t in $pack_times; do
       wait_s=$(( t0 + t - $(date +%s) )); [ "$wait_s" -gt 0 ] && sleep "$wait_s"
-      touch /tmp/pack_at.busy
+      touch "$PACK_BUSY"
       echo "== pack at ${t} s" >> "$RUNS/pack_at.log"; run_stage pack >> "$RUNS/pack_at.log" 2>&1
-      rm -f /tmp/pack_at.busy
+      rm -f "$PACK_BUSY"
     done ) 2>/dev/null &   # (its stderr is the "Terminated" of a sleep that stop_pack_timer ends)
   PACK_AT_PID=$!
 fi
 stop_pack_timer() {   # let a timed pack under way finish; cancel the later ones
   [ -n "${PACK_AT_PID:-}" ] || return 0
-  while [ -f /tmp/pack_at.busy ]; do sleep 1; done
-  pkill -P "$PACK_AT_PID" 2>/dev/null; kill "$PACK_AT_PID" 2>/dev/null
+  while [ -f "$PACK_BUSY" ]; do sleep 1; done
+  # The timer first, then its sleep: killing the sleep first let the timer go on to its pack
+  # line before its own kill came (a clean-clone CI, session 33).
+  local kids; kids=$(pgrep -P "$PACK_AT_PID")
+  kill "$PACK_AT_PID" 2>/dev/null; [ -n "$kids" ] && kill $kids 2>/dev/null
   wait "$PACK_AT_PID" 2>/dev/null   # reaped here: no job line for it either
   PACK_AT_PID=
 }
