@@ -358,25 +358,29 @@ if [ -n "${PACK_AT:-}" ]; then
   if [ "$(echo $PACK_AT | wc -w)" = 1 ] && [ "$PACK_AT" -gt 320 ] && [ "${PACK_EARLY:-1}" = 1 ]; then
     pack_times="$(( PACK_AT - 160 )) $PACK_AT"
   fi
-  PACK_BUSY=$(mktemp -u /tmp/pack_at.busy.XXXXXX)   # this call's own (tests run suites at once)
+  # A timed pack and stop_pack_timer both claim this directory (mkdir is atomic) before they go
+  # on: whichever comes second waits (stop) or gives up (the timer), so a pack due in the instant
+  # the stages end never starts only to be cut off. Per call: tests run suites at once.
+  PACK_CLAIM=$(mktemp -u /tmp/pack_at.claim.XXXXXX)
   : > "$RUNS/pack_at.log"   # this call's packs only (RUNS stays on a warm machine)
   ( t0=$(date +%s)
     for t in $pack_times; do
       wait_s=$(( t0 + t - $(date +%s) )); [ "$wait_s" -gt 0 ] && sleep "$wait_s"
-      touch "$PACK_BUSY"
+      mkdir "$PACK_CLAIM" 2>/dev/null || exit 0   # the stages are done: their pack comes next
       echo "== pack at ${t} s" >> "$RUNS/pack_at.log"; run_stage pack >> "$RUNS/pack_at.log" 2>&1
-      rm -f "$PACK_BUSY"
+      rmdir "$PACK_CLAIM"
     done ) 2>/dev/null &   # (its stderr is the "Terminated" of a sleep that stop_pack_timer ends)
   PACK_AT_PID=$!
 fi
 stop_pack_timer() {   # let a timed pack under way finish; cancel the later ones
   [ -n "${PACK_AT_PID:-}" ] || return 0
-  while [ -f "$PACK_BUSY" ]; do sleep 1; done
-  # The timer first, then its sleep: killing the sleep first let the timer go on to its pack
-  # line before its own kill came (a clean-clone CI, session 33).
+  until mkdir "$PACK_CLAIM" 2>/dev/null; do sleep 1; done   # a pack under way finishes first
+  # Holding the claim, no later pack can start; the timer first, then its sleep (killing the
+  # sleep first let the timer reach its pack line before its own kill, session 33's CI).
   local kids; kids=$(pgrep -P "$PACK_AT_PID")
   kill "$PACK_AT_PID" 2>/dev/null; [ -n "$kids" ] && kill $kids 2>/dev/null
   wait "$PACK_AT_PID" 2>/dev/null   # reaped here: no job line for it either
+  rmdir "$PACK_CLAIM"
   PACK_AT_PID=
 }
 # A stage list item "a+b" runs stages a and b at once (their output goes to $RUNS/stage_<x>.log,
