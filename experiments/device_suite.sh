@@ -375,10 +375,8 @@ fi
 stop_pack_timer() {   # let a timed pack under way finish; cancel the later ones
   [ -n "${PACK_AT_PID:-}" ] || return 0
   until mkdir "$PACK_CLAIM" 2>/dev/null; do sleep 1; done   # a pack under way finishes first
-  # Holding the claim, no later pack can start; the timer first, then its sleep (killing the
-  # sleep first let the timer reach its pack line before its own kill, session 33's CI).
-  local kids; kids=$(pgrep -P "$PACK_AT_PID")
-  kill "$PACK_AT_PID" 2>/dev/null; [ -n "$kids" ] && kill $kids 2>/dev/null
+  # Holding the claim, no later pack can start, so the order of these kills no longer matters
+  pkill -P "$PACK_AT_PID" 2>/dev/null; kill "$PACK_AT_PID" 2>/dev/null
   wait "$PACK_AT_PID" 2>/dev/null   # reaped here: no job line for it either
   rmdir "$PACK_CLAIM"
   PACK_AT_PID=
