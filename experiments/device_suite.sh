@@ -67,6 +67,22 @@ range_job() {
     --dataset_dir="$RUNS/dataset" --num_batches=${RANGE_BATCHES:-40} >> "$log" 2>&1
 }
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
+# $RUNS' CSVs, JSONs, logs and texts under 4 MB (not checkpoints), warm starts, exported params,
+# each workdir's newest figure, as $OUT/runs.tar.gz. Written beside it and then renamed, so a pack
+# cut off mid-tar leaves the last whole tarball in place.
+pack_runs_tarball() {
+  (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
+     -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
+   ls warm_starts/*.npz exports/*/params.npz 2>/dev/null >> /tmp/pack.list
+   for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
+   ls suite_figures/*.png 2>/dev/null >> /tmp/pack.list
+   # Logs over 4 MB (MuJoCo Warp repeats its solver-iteration warning) travel without it.
+   for f in $(find . -name "*.log" -size +4M -not -name "*.filtered.log"); do
+     grep -v -E "iterations limit reached|To disable the print warning" "$f" | tail -c 2000000 \
+       > "${f%.log}.filtered.log" && echo "${f%.log}.filtered.log" >> /tmp/pack.list
+   done
+   tar czf "$OUT/runs.tar.gz.partial" -T /tmp/pack.list && mv "$OUT/runs.tar.gz.partial" "$OUT/runs.tar.gz")
+}
 run_stage() {
   local stage=$1 pids
   case $stage in
@@ -290,6 +306,10 @@ run_stage() {
       done
       [ $found = 1 ] ;;
     pack)
+      # The measurements first: the exports below take a few seconds each (a python process
+      # apiece), and a timed pack cut off among them (session 35: 20 s before the limit was too
+      # little for one agent and six models) still returns what the stages measured.
+      pack_runs_tarball
       # Warm starts (a few MB each, small enough for git) of every agent workdir's newest
       # checkpoint, on the CPU so as not to take GPU memory from runs still going.
       if [ "${PACK_WARM_STARTS:-1}" = 1 ] && [ -f experiments/export_warm_start.py ]; then
@@ -315,17 +335,8 @@ run_stage() {
           mkdir -p "$RUNS/exports/$(basename "$d")" && cp "$d"/range_*.json "$RUNS/exports/$(basename "$d")/"
         done
       fi
-      (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
-         -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
-       ls warm_starts/*.npz exports/*/params.npz 2>/dev/null >> /tmp/pack.list
-       for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
-       ls suite_figures/*.png 2>/dev/null >> /tmp/pack.list
-       # Logs over 4 MB (MuJoCo Warp repeats its solver-iteration warning) travel without it.
-       for f in $(find . -name "*.log" -size +4M -not -name "*.filtered.log"); do
-         grep -v -E "iterations limit reached|To disable the print warning" "$f" | tail -c 2000000 \
-           > "${f%.log}.filtered.log" && echo "${f%.log}.filtered.log" >> /tmp/pack.list
-       done
-       tar czf "$OUT/runs.tar.gz" -T /tmp/pack.list
+      pack_runs_tarball
+      (cd "$RUNS"
        # The newest checkpoint of each workdir in one tarball, split in 15 MB parts (to resume
        # in a later session: cat the parts | tar xz under runs/device/, then name
        # runs/device/<workdir> in the device call's carry).

@@ -286,6 +286,23 @@ def test_pack_exports_trained_representations_and_untrained_ranges(tmp_path):
   assert not any("exports/monet" in n for n in names)
 
 
+def test_a_pack_cut_off_among_its_exports_still_returns_the_measurements(tmp_path):
+  # Session 35: a timed pack 20 s before the call's limit was cut off while exporting, and
+  # returned nothing. The stand-in exporter outlasts the limit; the CSVs come back all the same.
+  path = _stand_in_python(tmp_path, 'case "$*" in *export_representation*) sleep 20;; esac')
+  runs = tmp_path / "visit"
+  (runs / "rep_monet/checkpoints/2250").mkdir(parents=True)
+  (runs / "rep_monet/log.csv").write_text("step,loss\n2250,0.5\n")
+  out = tmp_path / "out"
+  env = dict(os.environ, RUNS=str(runs), OUT=str(out), STAGES="pack", PACK_CHECKPOINTS="0",
+             PATH=path)
+  proc = subprocess.run(["timeout", "4", "bash", SUITE], cwd=tmp_path, env=env,
+                        capture_output=True, text=True, timeout=60)
+  assert proc.returncode == 124, proc.stdout + proc.stderr  # cut off, as on the device
+  with tarfile.open(out / "runs.tar.gz") as tar:
+    assert "./rep_monet/log.csv" in tar.getnames()
+
+
 def test_study_takes_an_earlier_visits_exports(tmp_path):
   """REPS_FROM: exported models stand in for untrained workdirs; this visit's win."""
   path = _stand_in_python(tmp_path, ":")
