@@ -69,19 +69,24 @@ range_job() {
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 # $RUNS' CSVs, JSONs, logs and texts under 4 MB (not checkpoints), warm starts, exported params,
 # each workdir's newest figure, as $OUT/runs.tar.gz. Written beside it and then renamed, so a pack
-# cut off mid-tar leaves the last whole tarball in place.
+# cut off mid-tar leaves the last whole tarball in place. (tar's nonzero exit for a log that grew
+# while it read, as logs do in a timed pack mid-run, still gives a usable tarball: it is renamed.)
 pack_runs_tarball() {
+  local list
+  list=$(mktemp /tmp/pack.list.XXXXXX)
   (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
-     -not -path "*/checkpoints/*" -size -4M -print > /tmp/pack.list
-   ls warm_starts/*.npz exports/*/params.npz 2>/dev/null >> /tmp/pack.list
-   for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> /tmp/pack.list
-   ls suite_figures/*.png 2>/dev/null >> /tmp/pack.list
+     -not -path "*/checkpoints/*" -size -4M -print > "$list"
+   ls warm_starts/*.npz exports/*/params.npz 2>/dev/null >> "$list"
+   for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> "$list"
+   ls suite_figures/*.png 2>/dev/null >> "$list"
    # Logs over 4 MB (MuJoCo Warp repeats its solver-iteration warning) travel without it.
    for f in $(find . -name "*.log" -size +4M -not -name "*.filtered.log"); do
      grep -v -E "iterations limit reached|To disable the print warning" "$f" | tail -c 2000000 \
-       > "${f%.log}.filtered.log" && echo "${f%.log}.filtered.log" >> /tmp/pack.list
+       > "${f%.log}.filtered.log" && echo "${f%.log}.filtered.log" >> "$list"
    done
-   tar czf "$OUT/runs.tar.gz.partial" -T /tmp/pack.list && mv "$OUT/runs.tar.gz.partial" "$OUT/runs.tar.gz")
+   tar czf "$OUT/runs.tar.gz.partial" -T "$list"
+   mv "$OUT/runs.tar.gz.partial" "$OUT/runs.tar.gz")
+  rm -f "$list"
 }
 run_stage() {
   local stage=$1 pids
