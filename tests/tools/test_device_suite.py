@@ -11,12 +11,14 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 SUITE = os.path.join(ROOT, "experiments", "device_suite.sh")
 
 
-def _suite(tmp_path, runs, out, stages, **env):
+def _suite(tmp_path, runs, out, stages, limit_s=None, **env):
+  """Runs the suite; limit_s: under `timeout limit_s`, as the device calls run it."""
   full = dict(os.environ, RUNS=str(runs), OUT=str(out), STAGES=stages, **env)
   full.pop("JAX_COMPILATION_CACHE_DIR", None)
   full.pop("WARP_CACHE_PATH", None)
-  return subprocess.run(["bash", SUITE], cwd=tmp_path, env=full, capture_output=True, text=True,
-                        timeout=120)
+  limit = ["timeout", str(limit_s)] if limit_s else []
+  return subprocess.run(limit + ["bash", SUITE], cwd=tmp_path, env=full, capture_output=True,
+                        text=True, timeout=120)
 
 
 def test_caches_and_checkpoints_round_trip(tmp_path):
@@ -294,10 +296,7 @@ def test_a_pack_cut_off_among_its_exports_still_returns_the_measurements(tmp_pat
   (runs / "rep_monet/checkpoints/2250").mkdir(parents=True)
   (runs / "rep_monet/log.csv").write_text("step,loss\n2250,0.5\n")
   out = tmp_path / "out"
-  env = dict(os.environ, RUNS=str(runs), OUT=str(out), STAGES="pack", PACK_CHECKPOINTS="0",
-             PATH=path)
-  proc = subprocess.run(["timeout", "4", "bash", SUITE], cwd=tmp_path, env=env,
-                        capture_output=True, text=True, timeout=60)
+  proc = _suite(tmp_path, runs, out, "pack", limit_s=4, PACK_CHECKPOINTS="0", PATH=path)
   assert proc.returncode == 124, proc.stdout + proc.stderr  # cut off, as on the device
   with tarfile.open(out / "runs.tar.gz") as tar:
     assert "./rep_monet/log.csv" in tar.getnames()
