@@ -186,13 +186,20 @@ def make_config(spec: Spec) -> Config:
   return config.validate()
 
 
+def _is_trained(name: str) -> bool:
+  """Whether representation `name` is loaded from a checkpoint (not built untrained)."""
+  from repmatters import representations  # pylint: disable=g-import-not-at-top
+  return representations.make(name, "full", image_size=16).trainable
+
+
 def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any, AgentInputs]:
   """(config, env, inputs) of a spec; representation pieces are loaded when asked for."""
   config = make_config(spec)
   env = make_env(spec, with_cameras)
   embed = None
   if config.inputs == "embedding":
-    if not spec.representation_dir:
+    # Untrained models (colour segmentation, random projection) need no directory as inputs.
+    if not spec.representation_dir and _is_trained(spec.inputs):
       raise ValueError("--inputs=%s needs --representation_dir" % spec.inputs)
     embed, _ = load_representation(spec.inputs, spec.representation_dir,
                                    spec.representation_size or None, image_size=spec.image_size)

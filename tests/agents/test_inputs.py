@@ -74,6 +74,17 @@ def test_representation_inputs_without_a_checkpoint_say_what_is_missing(tmp_path
     experiment.build(experiment.Spec(task="point_mass", inputs="monet"))
 
 
+@pytest.mark.parametrize("name", ["colour_segmentation", "random_projection"])
+def test_untrained_representation_inputs_need_no_directory(name):
+  """The inputs sweep passes no --representation_dir for the untrained models (session 36's
+  GPU study failed on that check)."""
+  spec = experiment.Spec(task="point_mass", inputs=name, representation_size=2, image_size=16)
+  config, env, inputs = experiment.build(spec)
+  assert config.inputs == "embedding"
+  state = env.reset(jax.random.PRNGKey(0))
+  assert inputs.observe(state.obs)["embedding"].shape == (2,)
+
+
 def test_generated_tasks_without_an_embedding_range_name_the_binary_that_writes_it(tmp_path):
   spec = experiment.Spec(task="point_mass", aux_tasks="random_projection",
                          representation_dir=str(tmp_path))
