@@ -10,6 +10,8 @@
 #                         evals.csv), then (at once) evaluate_representation.py and
 #                         embedding_range.py;
 #   untrained_ranges      embedding ranges of colour segmentation and random projection
+#   share_probe           $PROBE_JOBS processes at once import repmatters.sim at a GPU share
+#                         each (tools/device/share_probe.py): do a study's jobs fit?
 #   study                 a slice of the paper's studies through run_sweep.py (see the stage;
 #                         STUDY_POPULATION=1 trains each run's seeds as one program)
 #   popbench              benchmark_agent.py: training throughput of populations $POP_SIZES
@@ -234,6 +236,25 @@ run_stage() {
       done
       wait_all "${pids[@]}"; echo "untrained_ranges rc=$?"
       tail -n 2 "$RUNS"/representations/*/range_*.log ;;
+    share_probe)
+      # $PROBE_JOBS (default 7) processes at once, each with a GPU share of $PROBE_FRACTION
+      # (default run_sweep's min(0.75, 0.9 / N)), import repmatters.sim and hold 256 MiB for
+      # $PROBE_HOLD_S s (tools/device/share_probe.py): whether a study's concurrent jobs fit.
+      n=${PROBE_JOBS:-7}
+      frac=${PROBE_FRACTION:-$(awk -v n="$n" 'BEGIN { f = 0.9 / n; printf "%.3f", (f > 0.75) ? 0.75 : f }')}
+      echo "share_probe: $n jobs at once, XLA_PYTHON_CLIENT_MEM_FRACTION=$frac, MPS=${MPS:-0}," \
+        "warp $(python3 -c 'import warp' 2>/dev/null && echo installed || echo absent)"
+      pids=()
+      for k in $(seq 1 "$n"); do
+        XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout ${PROBE_TIMEOUT:-120} \
+          python3 tools/device/share_probe.py "$k" ${PROBE_HOLD_S:-20} > "$RUNS/share_probe_$k.log" 2>&1 &
+        pids+=($!)
+      done
+      wait_all "${pids[@]}"; echo "share_probe rc=$?"
+      for k in $(seq 1 "$n"); do
+        grep -h "^probe " "$RUNS/share_probe_$k.log" || echo "probe $k: no result line (see $RUNS/share_probe_$k.log)"
+      done | tee "$RUNS/share_probe.txt"
+      nvidia-smi --query-gpu=memory.used,memory.total --format=csv 2>/dev/null | tail -1 ;;
     study)
       # $STUDY_FLAGS: more train_agent flags for every run (e.g. "--eval_every_chunks=6"; since
       # session 11 train_agent's default is the 32 updates per iteration lift learned with).

@@ -342,3 +342,24 @@ def test_untrained_ranges_go_where_run_sweep_looks(tmp_path):
   assert dirs <= {str(runs / "representations" / d) for d in
                   ("colour_segmentation", "random_projection_small", "random_projection_medium")}
   assert dirs
+
+
+def test_share_probe_reports_each_job(tmp_path):
+  """share_probe: one line per job, ok or FAILED with the error (on CPU: no XLA pool)."""
+  env = dict(os.environ, RUNS=str(tmp_path / "runs"), OUT=str(tmp_path / "out"),
+             STAGES="share_probe", PROBE_JOBS="2", PROBE_HOLD_S="0", JAX_PLATFORMS="cpu",
+             XLA_FLAGS="--xla_cpu_use_fusion_emitters=false")
+  env.pop("JAX_COMPILATION_CACHE_DIR", None)
+  proc = subprocess.run(["bash", SUITE], cwd=ROOT, env=env, capture_output=True, text=True,
+                        timeout=300)
+  assert proc.returncode == 0, proc.stderr[-2000:]
+  assert "share_probe: 2 jobs at once, XLA_PYTHON_CLIENT_MEM_FRACTION=0.450" in proc.stdout
+  lines = (tmp_path / "runs" / "share_probe.txt").read_text().splitlines()
+  assert [line.split(":")[0] for line in lines] == ["probe 1 ok", "probe 2 ok"], lines
+  # A job that cannot get its device says why.
+  env.update(JAX_PLATFORMS="no_such_platform", PROBE_JOBS="1", RUNS=str(tmp_path / "runs2"))
+  proc = subprocess.run(["bash", SUITE], cwd=ROOT, env=env, capture_output=True, text=True,
+                        timeout=300)
+  assert "share_probe rc=1" in proc.stdout
+  line = (tmp_path / "runs2" / "share_probe.txt").read_text().strip()
+  assert line.startswith("probe 1 FAILED after") and "no_such_platform" in line, line
