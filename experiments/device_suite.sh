@@ -78,7 +78,7 @@ pack_runs_tarball() {
   list=$(mktemp /tmp/pack.list.XXXXXX)
   (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
      -not -path "*/checkpoints/*" -size -4M -print > "$list"
-   ls warm_starts/*.npz exports/*/params.npz 2>/dev/null >> "$list"
+   ls warm_starts/*.npz exports/*/params.npz sweeps/*/*/seed_*/warm_start.npz 2>/dev/null >> "$list"
    for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> "$list"
    ls suite_figures/*.png 2>/dev/null >> "$list"
    # Logs over 4 MB (MuJoCo Warp repeats its solver-iteration warning) travel without it.
@@ -266,6 +266,8 @@ run_stage() {
       # LINK_<model>=<workdir> picks another workdir for a model (e.g. the beta sweep's best:
       # LINK_beta_vae_disentangled=rep_beta_vae_disentangled_beta4).
       mkdir -p "$RUNS/representations"
+      # STUDY_CARRIED (e.g. docs/studies): earlier visits' runs, folded in by
+      # experiments/collect_sweep.py; unfinished ones start from their warm starts there.
       # REPS_FROM (e.g. docs/representations): an earlier visit's exports stand in for the
       # models this visit did not train (rep_<...> as $RUNS/rep_<...>, others, such as the
       # untrained models' ranges, as $RUNS/representations/<name>).
@@ -306,6 +308,7 @@ run_stage() {
         --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
         --extra_flag=--stop_after_s=${STUDY_RUN_S:-400} --extra_flag=--save_replay=false \
         --extra_flag=--progress=false ${STUDY_POPULATION:+--population} \
+        ${STUDY_CARRIED:+--carried_root="$STUDY_CARRIED"} \
         $(for f in ${STUDY_FLAGS:-}; do printf -- "--extra_flag=%s " "$f"; done) \
         > "$RUNS/study.log" 2>&1
       echo "run_sweep rc=$?"; tail -20 "$RUNS/study.log"
@@ -345,6 +348,17 @@ run_stage() {
           JAX_PLATFORMS=cpu timeout 120 python3 experiments/export_warm_start.py \
             --workdir="$RUNS/$w" --out="$RUNS/warm_starts/$w.npz" 2>&1 | tail -1
         done
+        # Study runs: <workdir>/warm_start.npz, for experiments/collect_sweep.py and a later
+        # visit's run_sweep --carried_root (STUDY_CARRIED); several at once (CPU cores).
+        pids=()
+        for c in "$RUNS"/sweeps/*/*/seed_*/checkpoints; do
+          [ -d "$c" ] || continue
+          ( JAX_PLATFORMS=cpu timeout 120 python3 experiments/export_warm_start.py \
+              --workdir="$(dirname "$c")" 2>&1 | tail -1 ) &
+          pids+=($!)
+          [ ${#pids[@]} -ge ${PACK_EXPORT_JOBS:-8} ] && { wait_all "${pids[@]}"; pids=(); }
+        done
+        wait_all "${pids[@]}"
       fi
       # Exports of the trained representations (float16 params, meta, ranges; a few MB, for git:
       # docs/representations/, which a later visit's study stage takes as REPS_FROM), and the

@@ -12,6 +12,9 @@ grew; an interrupted one resumes from its checkpoint (train_agent resumes on the
 Ctrl-C (or SIGTERM, which is passed on to the running train_agents) launches no further job:
 the running ones save and stop, and the sweep exits with the signal's code (130 / 143).
 Failures go to <root>/<sweep>/failed.json and the sweep goes on unless --stop_on_error.
+--carried_root=DIR continues runs across machines: DIR/<sweep>/<run>/seed_<k> holds what an
+earlier visit returned (experiments/collect_sweep.py folds a visit in): its warm_start.npz
+starts a job that has no checkpoint here, and its DONE skips a finished one.
 --parallel=N runs N jobs at once on this machine's GPU; start the CUDA MPS daemon first
 (`nvidia-cuda-mps-control -d`) so their kernels overlap (measured on an H100, BUILD_NOTES.md:
 three 256-env MPO runs gave 21k env-steps/s together against 14.8k for one alone).
@@ -39,6 +42,7 @@ from repmatters import stop_signals  # noqa: E402  pylint: disable=wrong-import-
 
 TRAIN_AGENT = os.path.join(HERE, "train_agent.py")
 DONE_FILE = "DONE"
+WARM_START_FILE = "warm_start.npz"  # experiments/export_warm_start.py's default name
 FAILED_FILE = "failed.json"
 LOG_FILE = "train_agent.log"
 # train_agent's exit codes after a Ctrl-C / SIGTERM stop (it saved: the run resumes).
@@ -209,7 +213,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
               stop_on_error: bool = False,
               launcher: Callable[..., subprocess.CompletedProcess] = launch,
               out=print, parallel: int = 1, population: bool = False,
-              extra_representations: Sequence[str] = ()) -> Dict[str, Any]:
+              extra_representations: Sequence[str] = (),
+              carried_root: str = "") -> Dict[str, Any]:
   """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}
   (lists of 'run/seed_k'), and 'stopped_by' (the signal's name) when Ctrl-C or SIGTERM stopped
   the sweep: no job starts after it, and the running ones save and stop.
@@ -220,6 +225,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   (train_agent --num_seeds), each seed still in its own workdir.
   extra_representations: registered representations (repmatters.representations.register)
   added to the inputs and auxiliary-task studies.
+  carried_root: an earlier visit's runs (<carried_root>/<sweep>/<run>/seed_<k>): a job without
+  a checkpoint under `root` starts from its warm start there, and one DONE there is skipped.
   """
   if parallel < 1:
     raise ValueError("parallel must be >= 1, got %d" % parallel)
@@ -262,6 +269,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     train_agent); returns its result category (None: dry run or cancelled)."""
     key = job_key(run, seeds)
     workdirs = [os.path.join(sweep_dir, run.name, "seed_%d" % seed) for seed in seeds]
+    carried = [os.path.join(carried_root, sweep.name, run.name, "seed_%d" % seed)
+               for seed in seeds] if carried_root else []
     if population:
       argv = run.train_flags(seeds[0], budget, os.path.join(sweep_dir, run.name, "seed_{seed}"),
                              representation_root) + ["--num_seeds=%d" % len(seeds)]
@@ -274,6 +283,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     changed = [(w, spec_change(argv, w, seed)) for w, seed in zip(workdirs, seeds)]
     changed = [(w, c) for w, c in changed if c]
     done = [is_done(w, budget) for w in workdirs]
+    if carried and not any(has_checkpoint(w) for w in workdirs):
+      done = [d or is_done(c, budget) for d, c in zip(done, carried)]
     if all(done):
       out("%s: done, skipped%s" % (head, "".join(
           "\n    note: %s trained with another spec than this launch asks (%s); use a new "
@@ -290,6 +301,14 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
                       "together; finish them without --population"
                       % ([s for s, d in zip(seeds, done) if d],
                          [s for s, d in zip(seeds, done) if not d]))
+    warm = [os.path.join(c, WARM_START_FILE) for c in carried
+            if os.path.isfile(os.path.join(c, WARM_START_FILE))]
+    if warm and not any(has_checkpoint(w) for w in workdirs):
+      if population:
+        problems.append("%s: warm starts from --carried_root start one seed per program; run "
+                        "without --population" % ", ".join(warm))
+      else:
+        argv.append("--warm_start=" + warm[0])
     if dry_run:
       out("%s: %s %s%s" % (head, TRAIN_AGENT, " ".join(argv),
                            "".join("\n    cannot run: " + p for p in problems)))
@@ -299,7 +318,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       error = {"reason": "cannot run: " + "; ".join(problems)}
     else:
       resuming = all(has_checkpoint(w) for w in workdirs)
-      out("%s: %s" % (head, "resuming" if resuming else "starting"))
+      out("%s: %s" % (head, "resuming" if resuming else
+                      "starting from %s" % warm[0] if warm else "starting"))
       for w in workdirs:
         os.makedirs(w, exist_ok=True)
       log_path = os.path.join(workdirs[0] if len(workdirs) == 1 else
@@ -424,7 +444,8 @@ def main(argv):
   result = run_sweep(FLAGS.sweep, FLAGS.seeds, FLAGS.root, FLAGS.budget_env_steps,
                      FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
                      FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel,
-                     population=FLAGS.population, extra_representations=extra)
+                     population=FLAGS.population, extra_representations=extra,
+                     carried_root=FLAGS.carried_root)
   if result.get("stopped_by"):
     return stop_signals.exit_code(result["stopped_by"])
   return 1 if result["failed"] else 0
@@ -452,6 +473,9 @@ def define_flags() -> None:
   flags.DEFINE_bool("stop_on_error", False, "stop at the first failed run")
   flags.DEFINE_bool("population", False, "train the seeds of each run together as one "
                     "program (train_agent --num_seeds), one job per run")
+  flags.DEFINE_string("carried_root", "", "an earlier visit's runs (<dir>/<sweep>/<run>/seed_<k>, "
+                      "experiments/collect_sweep.py): start from their warm_start.npz, skip "
+                      "those DONE")
   flags.DEFINE_integer("parallel", 1, "jobs at once on this machine (they share its GPU; each "
                        "gets 0.9/N of its memory unless XLA_PYTHON_CLIENT_MEM_FRACTION is set)")
 

@@ -1,0 +1,131 @@
+"""Folds a visit's returned sweep runs into a carried root that the next visit continues from.
+
+  python experiments/collect_sweep.py --returned=/tmp/visit/sweeps --into=docs/studies \
+      --note="H100, session 37"
+
+A study run needs more env steps than one GPU visit gives it, and its checkpoint (15 MB and
+more) is too big to keep, so each visit returns, per <sweep>/<run>/seed_<k>: episodes.csv,
+chunks.csv, experiment.json, DONE when finished, and warm_start.npz (a few MB: float16 params,
+duals, normaliser, scheduler tables; the device suite's pack exports it). This appends the new
+rows of the CSVs (env steps past the carried ones; wall-clock shifted to run on from the carried
+run's when the visit restarted it from its warm start), replaces the warm start, copies DONE,
+and logs the visit in visits.txt. `run_sweep.py --carried_root=<into>` then starts each
+unfinished run from its warm start and skips the finished ones; `plot.py --root=<into>` draws
+the curves over all visits.
+"""
+
+import csv
+import os
+import shutil
+import sys
+import time
+from typing import Dict, List, Tuple
+
+from absl import app, flags
+
+CSV_FILES = ("episodes.csv", "chunks.csv")
+COPIED = ("experiment.json",)  # kept from the first visit
+REPLACED = ("warm_start.npz", "DONE")  # the newest visit's
+
+
+def _read(path: str) -> Tuple[List[str], List[Dict[str, str]]]:
+  if not os.path.isfile(path):
+    return [], []
+  with open(path, newline="") as f:
+    reader = csv.DictReader(f)
+    return list(reader.fieldnames or []), list(reader)
+
+
+def merge_csv(carried_path: str, returned_path: str) -> Tuple[int, float]:
+  """Appends `returned_path`'s rows past the carried env steps to `carried_path`; returns
+  (rows added, wall-clock shift applied)."""
+  fields, rows = _read(carried_path)
+  new_fields, new_rows = _read(returned_path)
+  if not new_rows:
+    return 0, 0.0
+  if fields and new_fields != fields:
+    raise ValueError("%s has columns %s, but the carried %s has %s: not the same kind of run"
+                     % (returned_path, new_fields, carried_path, fields))
+  last_steps = int(float(rows[-1]["env_steps"])) if rows else -1
+  last_clock = float(rows[-1]["wall_clock_s"]) if rows else 0.0
+  kept = [r for r in new_rows if int(float(r["env_steps"])) > last_steps]
+  if not kept:
+    return 0, 0.0
+  # A run restarted from its warm start counts its wall-clock from 0 again; one that resumed
+  # its own checkpoint (a later pack of the same visit) runs on from the carried rows.
+  shift = last_clock if rows and float(kept[0]["wall_clock_s"]) < last_clock else 0.0
+  for r in kept:
+    r["wall_clock_s"] = "%.3f" % (float(r["wall_clock_s"]) + shift)
+  write_header = not rows
+  with open(carried_path, "a" if rows else "w", newline="") as f:
+    writer = csv.DictWriter(f, fieldnames=new_fields)
+    if write_header:
+      writer.writeheader()
+    writer.writerows(kept)
+  return len(kept), shift
+
+
+def collect(returned: str, into: str, note: str = "", out=print) -> int:
+  """Folds every <sweep>/<run>/seed_<k> under `returned` into `into`; returns how many."""
+  if not os.path.isdir(returned):
+    raise FileNotFoundError("no returned sweep root %s" % returned)
+  count = 0
+  for sweep in sorted(os.listdir(returned)):
+    for run in sorted(os.listdir(os.path.join(returned, sweep))
+                      if os.path.isdir(os.path.join(returned, sweep)) else []):
+      run_dir = os.path.join(returned, sweep, run)
+      if not os.path.isdir(run_dir):
+        continue
+      for seed in sorted(d for d in os.listdir(run_dir) if d.startswith("seed_")):
+        src = os.path.join(run_dir, seed)
+        if not os.path.isfile(os.path.join(src, "episodes.csv")):
+          continue
+        dst = os.path.join(into, sweep, run, seed)
+        os.makedirs(dst, exist_ok=True)
+        _, before = _read(os.path.join(dst, "episodes.csv"))
+        added = {}
+        for name in CSV_FILES:
+          if os.path.isfile(os.path.join(src, name)):
+            added[name] = merge_csv(os.path.join(dst, name), os.path.join(src, name))[0]
+        for name in COPIED:
+          if os.path.isfile(os.path.join(src, name)) and not os.path.exists(
+              os.path.join(dst, name)):
+            shutil.copy2(os.path.join(src, name), os.path.join(dst, name))
+        for name in REPLACED:
+          if os.path.isfile(os.path.join(src, name)):
+            shutil.copy2(os.path.join(src, name), os.path.join(dst, name))
+        _, after = _read(os.path.join(dst, "episodes.csv"))
+        span = "%s -> %s env steps" % (before[-1]["env_steps"] if before else 0,
+                                        after[-1]["env_steps"] if after else 0)
+        warm = os.path.isfile(os.path.join(src, "warm_start.npz"))
+        line = "%s %s: %s; %s; warm start %s%s%s" % (
+            time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), src, span,
+            ", ".join("%s +%d rows" % kv for kv in added.items()),
+            "replaced" if warm else "NOT returned (the next visit starts it anew)",
+            "; DONE" if os.path.isfile(os.path.join(src, "DONE")) else "",
+            "; " + note if note else "")
+        with open(os.path.join(dst, "visits.txt"), "a") as f:
+          f.write(line + "\n")
+        out("%s/%s/%s: %s" % (sweep, run, seed, line.split(": ", 1)[1]))
+        count += 1
+  return count
+
+
+def main(argv):
+  del argv
+  try:
+    n = collect(FLAGS.returned, FLAGS.into, FLAGS.note)
+  except (FileNotFoundError, ValueError) as e:
+    print("collect_sweep: %s" % e, file=sys.stderr)
+    return 1
+  print("%d runs folded into %s" % (n, FLAGS.into))
+  return 0 if n else 1
+
+
+if __name__ == "__main__":
+  flags.DEFINE_string("returned", None, "a visit's sweep root (<root>/<sweep>/<run>/seed_<k>)",
+                      required=True)
+  flags.DEFINE_string("into", "docs/studies", "the carried root (run_sweep.py --carried_root)")
+  flags.DEFINE_string("note", "", "what ran them, for visits.txt (card, session)")
+  FLAGS = flags.FLAGS
+  app.run(main)

@@ -1,0 +1,109 @@
+"""Study runs continue across visits: collect_sweep folds a visit in, run_sweep --carried_root
+starts each unfinished run from its warm start and skips the finished ones."""
+
+import csv
+import os
+import subprocess
+import sys
+
+import pytest
+
+from tests.experiments._load import ROOT, load
+
+collect_sweep = load("collect_sweep")
+run_sweep = load("run_sweep")
+TOY_STEPS = 512  # the toy sweep's budget: two chunks of 256 env steps
+
+
+def _write(path, rows, fields=("env_steps", "wall_clock_s", "success")):
+  os.makedirs(os.path.dirname(path), exist_ok=True)
+  with open(path, "w", newline="") as f:
+    writer = csv.writer(f)
+    writer.writerow(fields)
+    writer.writerows(rows)
+
+
+def _rows(path):
+  with open(path, newline="") as f:
+    return [(int(r["env_steps"]), float(r["wall_clock_s"])) for r in csv.DictReader(f)]
+
+
+def test_merge_appends_past_the_carried_steps_and_runs_the_clock_on(tmp_path):
+  carried, visit = str(tmp_path / "carried.csv"), str(tmp_path / "visit.csv")
+  _write(carried, [(100, 10.0, 0), (200, 20.0, 0)])
+  # Restarted from the warm start: its clock starts again, so it is shifted by 20 s.
+  _write(visit, [(300, 5.0, 0), (400, 15.0, 1)])
+  assert collect_sweep.merge_csv(carried, visit) == (2, 20.0)
+  assert _rows(carried) == [(100, 10.0), (200, 20.0), (300, 25.0), (400, 35.0)]
+  # The same visit again adds nothing; a later pack of it adds only its new rows, unshifted
+  # (it resumed its own checkpoint, so its clock already runs on).
+  assert collect_sweep.merge_csv(carried, visit) == (0, 0.0)
+  _write(visit, [(300, 5.0, 0), (400, 15.0, 1), (500, 40.0, 1)])
+  assert collect_sweep.merge_csv(carried, visit) == (1, 0.0)
+  assert _rows(carried)[-1] == (500, 40.0)
+  # A new file is copied as it is.
+  fresh = str(tmp_path / "fresh.csv")
+  assert collect_sweep.merge_csv(fresh, visit) == (3, 0.0)
+  assert _rows(fresh) == [(300, 5.0), (400, 15.0), (500, 40.0)]
+  _write(visit, [(600, 1.0)], fields=("env_steps", "wall_clock_s"))
+  with pytest.raises(ValueError, match="not the same kind of run"):
+    collect_sweep.merge_csv(carried, visit)
+
+
+def _export(workdir):
+  env = dict(os.environ, XLA_FLAGS="--xla_cpu_use_fusion_emitters=false", JAX_PLATFORMS="cpu")
+  proc = subprocess.run([sys.executable, os.path.join(ROOT, "experiments/export_warm_start.py"),
+                         "--workdir=" + workdir], env=env, capture_output=True, text=True,
+                        timeout=300)
+  assert proc.returncode == 0, proc.stderr[-2000:]
+  assert os.path.isfile(os.path.join(workdir, "warm_start.npz"))
+
+
+def test_a_run_goes_on_in_a_later_visit_from_its_warm_start(tmp_path, monkeypatch):
+  monkeypatch.setenv("JAX_PLATFORMS", "cpu")
+  monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax_cache"))
+  monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+  carried = str(tmp_path / "studies")
+  # Visit 1: one chunk of 256 steps, then the call ends; the pack exports its warm start.
+  visit1 = str(tmp_path / "visit1")
+  result = run_sweep.run_sweep("toy:uniform", 1, visit1, extra_flags=["--stop_after_s=0.001"])
+  assert result["incomplete"] == ["point_mass-uniform/seed_0"]
+  _export(os.path.join(visit1, "toy", "point_mass-uniform", "seed_0"))
+  lines = []
+  assert collect_sweep.collect(visit1, carried, note="CPU test", out=lines.append) == 1
+  seed_dir = os.path.join(carried, "toy", "point_mass-uniform", "seed_0")
+  assert [s for s, _ in _rows(os.path.join(seed_dir, "episodes.csv"))] == [256]
+  assert "0 -> 256 env steps" in lines[0] and "CPU test" in lines[0]
+
+  # Visit 2, a fresh machine: the run starts from the carried warm start and finishes.
+  visit2 = str(tmp_path / "visit2")
+  lines = []
+  result = run_sweep.run_sweep("toy:uniform", 1, visit2, carried_root=carried, out=lines.append)
+  assert result["done"] == ["point_mass-uniform/seed_0"], lines
+  assert any("starting from %s" % os.path.join(seed_dir, "warm_start.npz") in l for l in lines)
+  workdir2 = os.path.join(visit2, "toy", "point_mass-uniform", "seed_0")
+  with open(os.path.join(workdir2, "train_agent.log")) as f:
+    assert "warm start from %s" % os.path.join(seed_dir, "warm_start.npz") in f.read()
+  assert [s for s, _ in _rows(os.path.join(workdir2, "episodes.csv"))] == [512]
+  collect_sweep.collect(visit2, carried, out=lines.append)
+  steps = _rows(os.path.join(seed_dir, "episodes.csv"))
+  assert [s for s, _ in steps] == [256, 512] and steps[1][1] > steps[0][1]
+  assert os.path.isfile(os.path.join(seed_dir, "DONE"))
+  with open(os.path.join(seed_dir, "visits.txt")) as f:
+    assert len(f.read().splitlines()) == 2
+
+  # Visit 3: nothing left to run. A population job cannot start from one seed's warm start.
+  result = run_sweep.run_sweep("toy:uniform", 1, str(tmp_path / "visit3"), carried_root=carried,
+                               launcher=lambda *a, **k: pytest.fail("launched"))
+  assert result["skipped"] == ["point_mass-uniform/seed_0"]
+  os.remove(os.path.join(seed_dir, "DONE"))
+  lines = []
+  result = run_sweep.run_sweep("toy:uniform", 1, str(tmp_path / "visit4"), carried_root=carried,
+                               population=True, launcher=lambda *a, **k: pytest.fail("launched"),
+                               out=lines.append)
+  assert result["failed"] and "run without --population" in lines[-2], lines
+
+
+def test_collect_says_when_nothing_was_returned(tmp_path):
+  with pytest.raises(FileNotFoundError, match="no returned sweep root"):
+    collect_sweep.collect(str(tmp_path / "missing"), str(tmp_path / "into"))
