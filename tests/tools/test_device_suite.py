@@ -363,3 +363,29 @@ def test_share_probe_reports_each_job(tmp_path):
   assert "share_probe rc=1" in proc.stdout
   line = (tmp_path / "runs2" / "share_probe.txt").read_text().strip()
   assert line.startswith("probe 1 FAILED after") and "no_such_platform" in line, line
+
+
+def test_pack_returns_each_study_runs_warm_start(tmp_path):
+  """The study runs' warm starts travel in runs.tar.gz (collect_sweep.py folds them in)."""
+  path = _stand_in_python(tmp_path, 'for a in "$@"; do case $a in --workdir=*) d=${a#--workdir=};'
+                          ' echo npz > "$d/warm_start.npz";; esac; done; echo "$@" >> "%s"'
+                          % (tmp_path / "calls"))
+  runs = tmp_path / "visit"
+  seeds = [runs / "sweeps/inputs/lift-state/seed_0", runs / "sweeps/inputs/lift-pixels/seed_0"]
+  for seed in seeds:
+    (seed / "checkpoints/81920").mkdir(parents=True)
+    (seed / "episodes.csv").write_text("env_steps,wall_clock_s\n81920,30.0\n")
+  (runs / "sweeps/inputs/lift-monet-small/seed_0").mkdir(parents=True)  # failed: no checkpoint
+  (tmp_path / "experiments").mkdir()  # the suite runs in the repo: it looks for the exporter
+  (tmp_path / "experiments/export_warm_start.py").write_text("")
+  out = tmp_path / "out"
+  proc = _suite(tmp_path, runs, out, "pack", PACK_CHECKPOINTS="0", PACK_EXPORT_JOBS="1", PATH=path)
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  calls = sorted(c for c in (tmp_path / "calls").read_text().splitlines() if "export_warm" in c)
+  assert calls == sorted("experiments/export_warm_start.py --workdir=%s" % s for s in seeds)
+  with tarfile.open(out / "runs.tar.gz") as tar:
+    names = set(tar.getnames())
+  for name in ("sweeps/inputs/lift-state/seed_0/warm_start.npz",
+               "sweeps/inputs/lift-pixels/seed_0/warm_start.npz",
+               "./sweeps/inputs/lift-state/seed_0/episodes.csv"):
+    assert name in names, names
