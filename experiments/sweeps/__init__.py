@@ -139,18 +139,22 @@ class Sweep:
     return out
 
   def select(self, parts: Sequence[str]) -> List[Run]:
-    """Runs in every named slice of `parts` (a slice value or a run name); all if empty."""
+    """Runs in every named slice of `parts` (a slice value or a run name; '-<part>' drops
+    that part's runs instead, e.g. inputs:lift:small:-pixels); all if empty."""
     slices = self.slices()
     names = [r.name for r in self.runs]
     keep = set(names)
     for part in parts:
-      if part in slices:
-        keep &= set(slices[part])
-      elif part in names:
-        keep &= {part}
+      drop = part.startswith("-")
+      value = part[1:] if drop else part
+      if value in slices:
+        chosen = set(slices[value])
+      elif value in names:
+        chosen = {value}
       else:
-        raise ValueError("unknown slice %r of sweep %s; slices: %s" %
-                         (part, self.name, ", ".join(sorted(slices))))
+        raise ValueError("unknown slice %r of sweep %s; slices: %s (a leading '-' drops one)" %
+                         (value, self.name, ", ".join(sorted(slices))))
+      keep = keep - chosen if drop else keep & chosen
     return [r for r in self.runs if r.name in keep]
 
 

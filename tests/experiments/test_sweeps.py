@@ -36,6 +36,13 @@ def test_slices():
   names = {r.name for r in runs}
   assert {"lift-state", "lift-pixels", "lift-monet-small"} <= names  # baselines in every row
   assert len(names) == 2 + 5 and all(n.startswith("lift-") for n in names)
+  # '-part' drops a slice (the pixel baseline's 35 GiB replay runs apart from the rest).
+  _, runs = sweeps.resolve("inputs:lift:small:-pixels")
+  assert {r.name for r in runs} == names - {"lift-pixels"}
+  _, runs = sweeps.resolve("inputs:lift:-small:pixels")
+  assert [r.name for r in runs] == []  # the pixel baseline is in every size's row
+  with pytest.raises(ValueError, match="unknown slice 'pixel'"):
+    sweeps.resolve("inputs:lift:-pixel")
   _, runs = sweeps.resolve("aux_tasks:push:none")
   assert [r.name for r in runs] == ["push-none"]
   assert len(sweeps.resolve("inputs")[1]) == len(sweeps.registry()["inputs"].runs) == 51
