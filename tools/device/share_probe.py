@@ -1,6 +1,7 @@
 """One of N processes that share a GPU, as a study's jobs do: imports what train_agent imports
-first (repmatters.sim runs its first jitted program at import), then holds one 256 MiB array,
-and prints one line: `probe <k> ok: <what XLA got>` or `probe <k> FAILED: <last error line>`.
+first (repmatters.sim runs its first jitted program at import), then holds one 256 MiB array and
+compiles a fused matmul, and prints one line: `probe <k> ok: <what XLA got>` or
+`probe <k> FAILED: <last error line>`.
 
 Run by experiments/device_suite.sh's share_probe stage (PROBE_JOBS at once, each with
 XLA_PYTHON_CLIENT_MEM_FRACTION set): session 36's seven study jobs under CUDA MPS, with MuJoCo
@@ -21,6 +22,10 @@ def main(index: str, hold_s: float = 0.0) -> int:
     import jax.numpy as jnp  # pylint: disable=import-outside-toplevel
     import repmatters.sim  # pylint: disable=import-outside-toplevel,unused-import
     held = jnp.ones((64, 1024, 1024), jnp.float32).block_until_ready()  # 256 MiB
+    # A fused matmul, which XLA autotunes on a GPU (session 36's second failure came there:
+    # "No candidates could be compiled").
+    x = jnp.ones((512, 256), jnp.float32)
+    jax.jit(lambda a, b: jnp.tanh(a @ b.T) * 2.0)(x, x).block_until_ready()
     stats = jax.devices()[0].memory_stats() or {}
     limit = stats.get("bytes_limit")
     got = ("XLA pool %.2f GiB" % (limit / 2**30)) if limit else "no pool (%s)" % (
