@@ -139,11 +139,13 @@ def launch_spec(argv: Sequence[str], seed: int):
   return experiment.Spec(**values)
 
 
-def spec_change(argv: Sequence[str], workdir: str, seed: int) -> str:
+def spec_change(argv: Sequence[str], workdir: str, seed: int, ignore: Sequence[str] = (),
+                any_record: bool = False) -> str:
   """What differs between the spec `workdir` resumes (its experiment.json, when it has a
-  checkpoint) and the one `argv` asks for, as '--flag: ...' parts; '' when nothing would be
+  checkpoint, or with `any_record` whenever it has one) and the one `argv` asks for, as
+  '--flag: ...' parts, leaving out the spec fields in `ignore`; '' when nothing would be
   ignored (no checkpoint, no record, or the same spec)."""
-  if not has_checkpoint(workdir):
+  if not any_record and not has_checkpoint(workdir):
     return ""
   from repmatters.agents import experiment  # pylint: disable=g-import-not-at-top
   try:
@@ -158,7 +160,7 @@ def spec_change(argv: Sequence[str], workdir: str, seed: int) -> str:
   changes = []
   for field, now in sorted(asked.to_dict().items()):
     was = recorded.get(field)
-    if was == now:
+    if was == now or field in ignore:
       continue
     flag = "--" + FLAG_OF_FIELD.get(field, field)
     if isinstance(was, list) and isinstance(now, list):
@@ -304,6 +306,13 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     warm = [os.path.join(c, WARM_START_FILE) for c in carried
             if os.path.isfile(os.path.join(c, WARM_START_FILE))]
     if warm and not any(has_checkpoint(w) for w in workdirs):
+      # (each visit links its representations under its own root: the directory may differ)
+      for c, seed in zip(carried, seeds):
+        change = spec_change(argv, c, seed, ignore=("representation_dir",), any_record=True)
+        if change:
+          problems.append("the carried run %s was trained with another spec than this launch "
+                          "asks (%s): launch it with its own flags, or use another "
+                          "--carried_root" % (c, change))
       if population:
         problems.append("%s: warm starts from --carried_root start one seed per program; run "
                         "without --population" % ", ".join(warm))

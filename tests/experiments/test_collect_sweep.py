@@ -75,6 +75,14 @@ def test_a_run_goes_on_in_a_later_visit_from_its_warm_start(tmp_path, monkeypatc
   assert [s for s, _ in _rows(os.path.join(seed_dir, "episodes.csv"))] == [256]
   assert "0 -> 256 env steps" in lines[0] and "CPU test" in lines[0]
 
+  # A launch with other flags would continue the carried run under another spec: refused.
+  lines = []
+  result = run_sweep.run_sweep("toy:uniform", 1, str(tmp_path / "other"), carried_root=carried,
+                               extra_flags=["--override=batch_size=16"], out=lines.append,
+                               launcher=lambda *a, **k: pytest.fail("launched"))
+  assert result["failed"] and "trained with another spec" in lines[1], lines
+  assert "--override adds ['batch_size=16']" in lines[1]
+
   # Visit 2, a fresh machine: the run starts from the carried warm start and finishes.
   visit2 = str(tmp_path / "visit2")
   lines = []
