@@ -168,6 +168,8 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
   if with_cameras:
     kwargs["cameras"] = tuple(spec.cameras) or default_cameras(spec)
     kwargs["image_size"] = spec.image_size
+    # Pixel agents store the qpos and re-render their cameras when they read it.
+    kwargs["observe_qpos"] = spec.inputs == "pixels"
   if spec.episode_length:
     kwargs["episode_length"] = spec.episode_length
   return sim.make_env(spec.task, **kwargs)

@@ -1,11 +1,16 @@
 """What the agent sees and which rewards it learns: pluggable observation and task pipelines.
 
-`AgentInputs.observe` maps one env observation to the agent's observation dict (what the
-networks read and the replay stores); `AgentInputs.task_rewards` maps one stepped env state to
-the rewards of all K tasks the agent learns (hindsight: every task for every step).
+`AgentInputs.observe` maps one env observation to the agent's stored observation dict (what
+the replay keeps); `AgentInputs.decode`, when set, maps a stored observation to what the networks
+read (at acting time and for every sampled sequence); `AgentInputs.task_rewards` maps one stepped
+env state to the rewards of all K tasks the agent learns (hindsight: every task for every step).
 
-- inputs 'state': {'features'}; 'pixels': {'images', 'proprio'}; 'embedding': {'embedding' =
-  embed(obs), 'proprio'}, with `embed` a frozen representation computed at acting time.
+- inputs 'state': {'features'}; 'pixels': the networks read {'images', 'proprio'}; an env that
+  observes its qpos (the Sawyer cell built with `observe_qpos=True`) stores {'qpos', 'proprio'}
+  and the images are re-rendered from the qpos when read (store states, render on demand: a
+  1e6-step pixel replay of three 64 px cameras is 35 GiB as images, 0.2 GiB as qpos), other
+  envs store the images; 'embedding': {'embedding' = embed(obs), 'proprio'}, with `embed` a
+  frozen representation computed at acting time.
 - tasks: the env's handcrafted ones (`state.rewards`, `env.task_names`), or any TaskSet, e.g.
   the representation feature-control tasks of the paper (`feature_control_tasks`).
 """
@@ -37,6 +42,16 @@ class TaskSet:
 class AgentInputs:
   observe: Callable[[Observation], Observation]
   tasks: TaskSet
+  decode: Optional[Callable[[Observation], Observation]] = None  # stored -> network obs
+
+  def network_obs(self, obs: Observation, batch_dims: int = 0) -> Observation:
+    """What the networks read of stored observations with `batch_dims` leading axes."""
+    if self.decode is None:
+      return obs
+    fn = self.decode
+    for _ in range(batch_dims):
+      fn = jax.vmap(fn)
+    return fn(obs)
 
   @property
   def task_names(self) -> Tuple[str, ...]:
@@ -93,10 +108,14 @@ def feature_control_tasks(env, embed: EmbedFn, z_min: Sequence[float], z_max: Se
   return TaskSet(names=tuple(names), main_task=0, rewards=rewards)
 
 
-def make_observe(config: Config, embed: Optional[EmbedFn] = None) -> Callable:
-  """One env observation -> agent observation, for config.inputs."""
+def make_observe(config: Config, embed: Optional[EmbedFn] = None,
+                 stores_qpos: bool = False) -> Callable:
+  """One env observation -> stored agent observation, for config.inputs (`stores_qpos`: pixels
+  kept as the env's qpos, re-rendered by `make_pixel_decoder`)."""
   if config.inputs == "state":
     return lambda obs: {"features": obs["features"]}
+  if config.inputs == "pixels" and stores_qpos:
+    return lambda obs: {"qpos": obs["qpos"], "proprio": obs["proprio"]}
   if config.inputs == "pixels":
 
     def observe_pixels(obs):
@@ -112,10 +131,34 @@ def make_observe(config: Config, embed: Optional[EmbedFn] = None) -> Callable:
   raise ValueError("unknown inputs %r (state | pixels | embedding)" % config.inputs)
 
 
+def make_pixel_decoder(env) -> Callable[[Observation], Observation]:
+  """{'qpos' f32[nq], 'proprio'} -> {'images' u8[C, H, W, 3], 'proprio'}: the env's cameras
+  rendered from the stored qpos (kinematics of the JAX MJX model, then the env's renderer)."""
+  from mujoco import mjx  # pylint: disable=g-import-not-at-top
+  model = mjx.put_model(env.mj_model, impl="jax")
+  renderer = env.renderer
+
+  def decode(obs):
+    d = mjx.make_data(model, impl="jax").replace(qpos=obs["qpos"])
+    d = mjx.camlight(model, mjx.com_pos(model, mjx.kinematics(model, d)))
+    rgb = renderer(model, d).rgb
+    # The env zeroes the observation of a NaN physics step: black images, as it renders them.
+    blank = jnp.all(obs["qpos"] == 0)
+    return {"images": jnp.where(blank, jnp.zeros_like(rgb), rgb), "proprio": obs["proprio"]}
+
+  return decode
+
+
 def make_inputs(config: Config, env, embed: Optional[EmbedFn] = None,
                 tasks: Optional[TaskSet] = None) -> AgentInputs:
-  return AgentInputs(observe=make_observe(config, embed),
-                     tasks=tasks if tasks is not None else handcrafted_tasks(env))
+  """The env's observations as config.inputs asks; pixels of an env that observes its qpos
+  (`env.observe_qpos`) are stored as qpos and re-rendered when read."""
+  renderer = getattr(env, "renderer", None)
+  stores_qpos = (config.inputs == "pixels" and getattr(env, "observe_qpos", False)
+                 and getattr(renderer, "backend", None) == "jax")
+  return AgentInputs(observe=make_observe(config, embed, stores_qpos),
+                     tasks=tasks if tasks is not None else handcrafted_tasks(env),
+                     decode=make_pixel_decoder(env) if stores_qpos else None)
 
 
 def load_representation(name: str, directory: str, size: Optional[int] = None,

@@ -166,7 +166,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     return jax.tree.map(by_member, _sanitize(observe(obs)))
 
   def init_member(learner_key, sched_key, key, agent_obs):
-    example_obs = jax.tree.map(lambda x: x[0], agent_obs)
+    example_obs = inputs.network_obs(jax.tree.map(lambda x: x[0], agent_obs))
     learner_state = learner.init(learner_key, example_obs)
     example_step = {
         "obs": agent_obs,
@@ -196,7 +196,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
 
   def act_member(params, norm, agent_obs, intention, key):
     action_key, reset_key, sched_key = jax.random.split(key, 3)
-    mean, std = learner.policy_apply(params, norm, agent_obs)  # [N, K, A]
+    mean, std = learner.policy_apply(params, norm, inputs.network_obs(agent_obs, 1))  # [N, K, A]
     mean = _select_head(mean, intention)  # [N, A]
     std = _select_head(std, intention)
     action = mean + std * jax.random.normal(action_key, mean.shape)
@@ -254,6 +254,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       else:
         batch = replay_lib.sample_sequences(replay, sample_key, config.batch_size,
                                             sequence_steps)
+      batch = dict(batch, obs=inputs.network_obs(batch["obs"], 2))  # [B, L+1, ...]
       return learner.update(state, batch, update_key)
 
     def run(state):
@@ -376,7 +377,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
         next_intention, next_history = greedy_schedule(q_table, t, intention, history)
         intention = jnp.where(follows_table, next_intention, intention)
         history = jnp.where(follows_table[:, None], next_history, history)
-      agent_obs = _sanitize(observe(env_state.obs))
+      agent_obs = inputs.network_obs(_sanitize(observe(env_state.obs)), 1)
       mean, std = learner.policy_apply(params, norm, agent_obs)
       action = _select_head(mean, intention)
       if sample_actions:

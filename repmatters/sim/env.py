@@ -91,7 +91,10 @@ class SawyerBasketEnv:
   """One env of the basket cell; `reset` and `step` are pure (jit / vmap them)."""
 
   def __init__(self, domain: str, config: Optional[ml_collections.ConfigDict] = None,
-               cameras: Sequence[str] = (), image_size: int = 64, render_backend: str = "auto"):
+               cameras: Sequence[str] = (), image_size: int = 64, render_backend: str = "auto",
+               observe_qpos: bool = False):
+    """observe_qpos: obs['qpos'] f32[nq] too, from which a replay re-renders the cameras
+    (repmatters.agents.inputs.make_pixel_decoder)."""
     if domain not in rewards.DOMAINS:
       raise ValueError("unknown task domain %r: choose one of %s"
                        % (domain, ", ".join(sorted(rewards.DOMAINS))))
@@ -114,6 +117,7 @@ class SawyerBasketEnv:
     self.match_targets = rewards.MATCH_TARGETS
     self.cameras = tuple(cameras)
     self.image_size = image_size
+    self.observe_qpos = bool(observe_qpos)
     self.renderer = None
     if self.cameras:
       unknown = [c for c in self.cameras if c not in scene.CAMERA_NAMES]
@@ -266,6 +270,8 @@ class SawyerBasketEnv:
     info["proprio_history"] = jnp.broadcast_to(obs["proprio"][:PROPRIO_SIZE],
                                                (PROPRIO_HISTORY - 1, PROPRIO_SIZE))
     obs["proprio"] = jnp.tile(obs["proprio"][:PROPRIO_SIZE], PROPRIO_HISTORY)
+    if self.observe_qpos:
+      obs["qpos"] = data.qpos.astype(jnp.float32)
     rew, values = self._rewards(facts)
     info["initial_rewards"] = rew
     images = self._render(data)
@@ -305,6 +311,8 @@ class SawyerBasketEnv:
     info["last_cmd"] = jnp.concatenate([cmd.qdot, cmd.finger_speed[None] / scene.TICKS_MAX])
     obs, hist, facts = self._observe(data, info)
     info["proprio_history"] = hist
+    if self.observe_qpos:
+      obs["qpos"] = data.qpos.astype(jnp.float32)
     rew, values = self._rewards(facts)
     # NaN physics: zero what the learner would read and end the episode.
     rew = jnp.where(nan, 0.0, rew)
@@ -358,7 +366,8 @@ def parse_overrides(assignments: Sequence[str]) -> Dict[str, Any]:
 
 def make_env(domain: str, config: Optional[ml_collections.ConfigDict] = None,
              cameras: Sequence[str] = (), image_size: int = 64, impl: Optional[str] = None,
-             render_backend: str = "auto", **overrides) -> SawyerBasketEnv:
+             render_backend: str = "auto", observe_qpos: bool = False,
+             **overrides) -> SawyerBasketEnv:
   """`make_env("lift" | "stack" | "push", cameras=(...), image_size=64, impl="auto")`."""
   config = config or default_config()
   config = ml_collections.ConfigDict(config.to_dict())
@@ -369,4 +378,4 @@ def make_env(domain: str, config: Optional[ml_collections.ConfigDict] = None,
       raise ValueError("unknown env config key %r" % k)
     config[k] = v
   return SawyerBasketEnv(domain, config, cameras=cameras, image_size=image_size,
-                         render_backend=render_backend)
+                         render_backend=render_backend, observe_qpos=observe_qpos)
