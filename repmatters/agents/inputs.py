@@ -8,7 +8,7 @@ env state to the rewards of all K tasks the agent learns (hindsight: every task 
 - inputs 'state': {'features'}; 'pixels': the networks read {'images', 'proprio'}; an env that
   observes its qpos (the Sawyer cell built with `observe_qpos=True`) stores {'qpos', 'proprio'}
   and the images are re-rendered from the qpos when read (store states, render on demand: a
-  1e6-step pixel replay of three 64 px cameras is 35 GiB as images, 0.2 GiB as qpos), other
+  1e6-step pixel replay keeps 35 GiB of three 64 px cameras' images, or 0.1 GiB of qpos), other
   envs store the images; 'embedding': {'embedding' = embed(obs), 'proprio'}, with `embed` a
   frozen representation computed at acting time.
 - tasks: the env's handcrafted ones (`state.rewards`, `env.task_names`), or any TaskSet, e.g.
