@@ -285,7 +285,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     changed = [(w, spec_change(argv, w, seed)) for w, seed in zip(workdirs, seeds)]
     changed = [(w, c) for w, c in changed if c]
     done = [is_done(w, budget) for w in workdirs]
-    if carried and not any(has_checkpoint(w) for w in workdirs):
+    checkpointed = [has_checkpoint(w) for w in workdirs]
+    if carried and not any(checkpointed):
       done = [d or is_done(c, budget) for d, c in zip(done, carried)]
     if all(done):
       out("%s: done, skipped%s" % (head, "".join(
@@ -305,7 +306,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
                          [s for s, d in zip(seeds, done) if not d]))
     warm = [os.path.join(c, WARM_START_FILE) for c in carried
             if os.path.isfile(os.path.join(c, WARM_START_FILE))]
-    if warm and not any(has_checkpoint(w) for w in workdirs):
+    if warm and not any(checkpointed):
       # (each visit links its representations under its own root: the directory may differ)
       for c, seed in zip(carried, seeds):
         change = spec_change(argv, c, seed, ignore=("representation_dir",), any_record=True)
@@ -326,7 +327,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     if problems:
       error = {"reason": "cannot run: " + "; ".join(problems)}
     else:
-      resuming = all(has_checkpoint(w) for w in workdirs)
+      resuming = all(checkpointed)
       out("%s: %s" % (head, "resuming" if resuming else
                       "starting from %s" % warm[0] if warm else "starting"))
       for w in workdirs:

@@ -31,7 +31,7 @@ def is_trained(name: str) -> bool:
   if name in REPRESENTATIONS or not name:
     return name in TRAINED
   from repmatters import representations  # pylint: disable=g-import-not-at-top
-  return representations.make(name, "full", image_size=32).trainable
+  return representations.is_trained(name)
 
 
 def is_per_size_model(name: str) -> bool:

@@ -188,12 +188,6 @@ def make_config(spec: Spec) -> Config:
   return config.validate()
 
 
-def _is_trained(name: str) -> bool:
-  """Whether representation `name` is loaded from a checkpoint (not built untrained)."""
-  from repmatters import representations  # pylint: disable=g-import-not-at-top
-  return representations.make(name, "full", image_size=16).trainable
-
-
 def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any, AgentInputs]:
   """(config, env, inputs) of a spec; representation pieces are loaded when asked for."""
   config = make_config(spec)
@@ -201,7 +195,8 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
   embed = None
   if config.inputs == "embedding":
     # Untrained models (colour segmentation, random projection) need no directory as inputs.
-    if not spec.representation_dir and _is_trained(spec.inputs):
+    from repmatters import representations  # pylint: disable=g-import-not-at-top
+    if not spec.representation_dir and representations.is_trained(spec.inputs):
       raise ValueError("--inputs=%s needs --representation_dir" % spec.inputs)
     embed, _ = load_representation(spec.inputs, spec.representation_dir,
                                    spec.representation_size or None, image_size=spec.image_size)

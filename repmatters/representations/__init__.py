@@ -99,6 +99,12 @@ def make(name: str, size: str = "full", image_size: int = 128, **overrides) -> R
   return random_projection.make(size, image_size=image_size, **overrides)
 
 
+def is_trained(name: str) -> bool:
+  """Whether `name` is loaded from a checkpoint (trained), not built untrained (colour
+  segmentation, random projection, registered untrained models)."""
+  return make(name, "full", image_size=DEFAULT_IMAGE_SIZE).trainable
+
+
 def _make_registered(name: str, size: str, image_size: int, overrides) -> Representation:
   factory = registry.lookup(name)
   rep = factory(size, image_size=image_size, **overrides)
@@ -183,8 +189,7 @@ def _load_model(name: str, directory: str, size, image_size: Optional[int] = Non
   name = canonical_name(name)
   size = size_name(size)
   built_size = DEFAULT_IMAGE_SIZE if image_size is None else int(image_size)
-  probe = make(name, size="full", image_size=built_size)
-  if not probe.trainable:
+  if not is_trained(name):
     image_size = built_size
     rep = make(name, size=size, image_size=image_size)
     sample = np.zeros((1, image_size, image_size, 3), np.uint8)
