@@ -10,7 +10,7 @@
 #                         evals.csv), then (at once) evaluate_representation.py and
 #                         embedding_range.py;
 #   untrained_ranges      embedding ranges of colour segmentation and random projection
-#   share_probe           $PROBE_JOBS processes at once import repmatters.sim at a GPU share
+#   share_probe           $PROBE_JOBS processes at once step the lift env at a study job's GPU share
 #                         each (tools/device/share_probe.py): do a study's jobs fit?
 #   study                 a slice of the paper's studies through run_sweep.py (see the stage;
 #                         STUDY_POPULATION=1 trains each run's seeds as one program)
@@ -89,6 +89,16 @@ pack_runs_tarball() {
    tar czf "$OUT/runs.tar.gz.partial" -T "$list"
    mv "$OUT/runs.tar.gz.partial" "$OUT/runs.tar.gz")
   rm -f "$list"
+  # The device tool returns files of at most 16 MiB: a bigger tarball travels in 15 MB parts
+  # (`cat runs.tar.gz.part* > runs.tar.gz`; session 37's seven study runs packed 26.5 MB).
+  if [ "$(stat -c %s "$OUT/runs.tar.gz")" -gt "${PACK_PART_BYTES:-15000000}" ]; then
+    rm -rf "$OUT/.runs_parts" && mkdir "$OUT/.runs_parts" \
+      && split -b "${PACK_PART_BYTES:-15000000}" "$OUT/runs.tar.gz" "$OUT/.runs_parts/runs.tar.gz.part" \
+      && rm -f "$OUT"/runs.tar.gz.part* && mv "$OUT"/.runs_parts/* "$OUT"/ \
+      && rm -rf "$OUT/.runs_parts" "$OUT/runs.tar.gz"
+  else
+    rm -f "$OUT"/runs.tar.gz.part*
+  fi
 }
 run_stage() {
   local stage=$1 pids
@@ -237,17 +247,18 @@ run_stage() {
       wait_all "${pids[@]}"; echo "untrained_ranges rc=$?"
       tail -n 2 "$RUNS"/representations/*/range_*.log ;;
     share_probe)
-      # $PROBE_JOBS (default 7) processes at once, each with a GPU share of $PROBE_FRACTION
-      # (default run_sweep's min(0.75, 0.9 / N)), import repmatters.sim and hold 256 MiB for
-      # $PROBE_HOLD_S s (tools/device/share_probe.py): whether a study's concurrent jobs fit.
+      # $PROBE_JOBS (default 7) processes at once, each with the memory share a study's job gets
+      # (run_sweep.memory_share; PROBE_FRACTION sets XLA_PYTHON_CLIENT_MEM_FRACTION instead, and
+      # an XLA_PYTHON_CLIENT_* setting of ours is kept), build the lift env, step it and hold
+      # 256 MiB for $PROBE_HOLD_S s (tools/device/share_probe.py): whether a study's jobs fit.
       n=${PROBE_JOBS:-7}
-      frac=${PROBE_FRACTION:-$(awk -v n="$n" 'BEGIN { f = 0.9 / n; printf "%.3f", (f > 0.75) ? 0.75 : f }')}
-      echo "share_probe: $n jobs at once, XLA_PYTHON_CLIENT_MEM_FRACTION=$frac, MPS=${MPS:-0}," \
+      echo "share_probe: $n jobs at once, MPS=${MPS:-0}," \
         "warp $(python3 -c 'import warp' 2>/dev/null && echo installed || echo absent)"
       pids=()
       for k in $(seq 1 "$n"); do
-        XLA_PYTHON_CLIENT_MEM_FRACTION=$frac timeout ${PROBE_TIMEOUT:-120} \
-          python3 tools/device/share_probe.py "$k" ${PROBE_HOLD_S:-20} > "$RUNS/share_probe_$k.log" 2>&1 &
+        ( [ -n "${PROBE_FRACTION:-}" ] && export XLA_PYTHON_CLIENT_MEM_FRACTION=$PROBE_FRACTION
+          exec timeout ${PROBE_TIMEOUT:-240} python3 tools/device/share_probe.py "$k" "$n" \
+            ${PROBE_HOLD_S:-20} ${PROBE_ENVS:-256} ) > "$RUNS/share_probe_$k.log" 2>&1 &
         pids+=($!)
       done
       wait_all "${pids[@]}"; echo "share_probe rc=$?"

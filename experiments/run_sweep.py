@@ -195,17 +195,30 @@ def job_key(run, seeds: Sequence[int]) -> str:
   return "%s/seeds_%d-%d" % (run.name, seeds[0], seeds[-1])
 
 
-def job_environment(parallel: int) -> Optional[Dict[str, str]]:
-  """None (inherit) for one job at a time; else a GPU memory share per job.
+# What each of N > 1 concurrent jobs gets of the GPU: its memory grows as it needs (no
+# preallocation) up to a cap of SHARED_FRACTION / N. Preallocated shares of 0.9 / N left too
+# little outside XLA's pools for seven jobs with MuJoCo Warp (session 37, H200, no MPS: six of
+# seven ran out of memory loading their first program's kernels at 0.129 each); growing
+# shares capped at 0.1 each ran all seven.
+SHARED_FRACTION = 0.7
 
-  XLA preallocates 75% of the GPU per process by default, so N concurrent jobs each get
-  0.9 / N unless XLA_PYTHON_CLIENT_MEM_FRACTION or XLA_PYTHON_CLIENT_PREALLOCATE is set.
-  """
+
+def memory_share(parallel: int) -> Dict[str, str]:
+  """The XLA memory settings of one of `parallel` concurrent jobs ({} for one job alone)."""
+  if parallel <= 1:
+    return {}
+  return {"XLA_PYTHON_CLIENT_PREALLOCATE": "false",
+          "XLA_PYTHON_CLIENT_MEM_FRACTION": "%.3f" % min(0.75, SHARED_FRACTION / parallel)}
+
+
+def job_environment(parallel: int) -> Optional[Dict[str, str]]:
+  """None (inherit) for one job at a time; else ours with `memory_share(parallel)`, unless
+  XLA_PYTHON_CLIENT_MEM_FRACTION or XLA_PYTHON_CLIENT_PREALLOCATE is set already."""
   if parallel <= 1:
     return None
   env = dict(os.environ)
   if "XLA_PYTHON_CLIENT_MEM_FRACTION" not in env and "XLA_PYTHON_CLIENT_PREALLOCATE" not in env:
-    env["XLA_PYTHON_CLIENT_MEM_FRACTION"] = "%.3f" % min(0.75, 0.9 / parallel)
+    env.update(memory_share(parallel))
   return env
 
 
@@ -247,6 +260,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   result = {"done": [], "skipped": [], "failed": [], "incomplete": []}
   lock = threading.Lock()
   stop = threading.Event()
+  signalled = threading.Event()  # the sweep passed a SIGTERM on to its running jobs
   env = job_environment(parallel)
   out("sweep %s: %d runs x %d seeds = %d jobs%s, %d env steps x %d envs each%s" %
       (spec, len(runs), seeds, len(jobs), " (a population of the seeds per run)"
@@ -335,7 +349,10 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       log_path = os.path.join(workdirs[0] if len(workdirs) == 1 else
                               os.path.join(sweep_dir, run.name), LOG_FILE)
       proc = launcher(argv, log_path, env)
-      interrupted = proc.returncode in INTERRUPTED_CODES
+      # A job that had saved and was exiting when the sweep's SIGTERM reached it dies of the
+      # signal itself (-15, session 37); its checkpoint stands, so it resumes like the others.
+      interrupted = proc.returncode in INTERRUPTED_CODES or (
+          signalled.is_set() and proc.returncode == -signal.SIGTERM)
       summary = last_summary(proc.stdout) if proc.returncode == 0 or interrupted else None
       members = None
       if summary is not None:
@@ -371,6 +388,8 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
 
   def on_signal(name: str) -> None:  # no job starts after it; the running ones save and stop
     stop.set()
+    if name == "SIGTERM":
+      signalled.set()
     pass_on(name)   # (only `launch` registers children: nothing to do for other launchers)
 
   with stop_signals.StopRequest("sweep %s" % spec, on_request=on_signal) as interrupt:
@@ -487,7 +506,8 @@ def define_flags() -> None:
                       "experiments/collect_sweep.py): start from their warm_start.npz, skip "
                       "those DONE")
   flags.DEFINE_integer("parallel", 1, "jobs at once on this machine (they share its GPU; each "
-                       "gets 0.9/N of its memory unless XLA_PYTHON_CLIENT_MEM_FRACTION is set)")
+                       "grows to at most 0.7/N of its memory unless "
+                       "XLA_PYTHON_CLIENT_MEM_FRACTION is set)")
 
 
 if __name__ == "__main__":

@@ -122,7 +122,7 @@ def test_parallel_jobs_run_at_once_with_a_memory_share(tmp_path, monkeypatch):
   seen = []
 
   def launcher(argv, log_path, env):
-    seen.append(env["XLA_PYTHON_CLIENT_MEM_FRACTION"])
+    seen.append((env["XLA_PYTHON_CLIENT_MEM_FRACTION"], env["XLA_PYTHON_CLIENT_PREALLOCATE"]))
     both_in_flight.wait()
     return subprocess.CompletedProcess(argv, 0, stdout=json.dumps({"env_steps": TOY_STEPS}),
                                        stderr="")
@@ -130,7 +130,7 @@ def test_parallel_jobs_run_at_once_with_a_memory_share(tmp_path, monkeypatch):
   result = run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=launcher, parallel=2)
   assert sorted(result["done"]) == ["point_mass-sacq_improved/seed_0",
                                     "point_mass-uniform/seed_0"]
-  assert seen == ["0.450", "0.450"]
+  assert seen == [("0.350", "false")] * 2  # memory as needed, up to 0.7 / 2
   # Finished jobs are skipped in parallel mode too.
   result = run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=_never, parallel=2)
   assert len(result["skipped"]) == 2
@@ -326,6 +326,26 @@ def test_ctrl_c_launches_no_further_job_and_keeps_the_interrupted_one(tmp_path):
   assert "stopped by SIGINT" in lines[-1]
   assert not os.path.exists(os.path.join(str(tmp_path), "toy", run_sweep.FAILED_FILE))
   assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_job_the_passed_on_sigterm_killed_while_exiting_resumes(tmp_path):
+  # A job that had saved and was exiting when the sweep passed its SIGTERM on dies of the signal
+  # (-15, session 37): incomplete like the others, not failed.
+  def launcher(argv, log_path, env=None):
+    os.kill(os.getpid(), signal.SIGTERM)
+    return subprocess.CompletedProcess(argv, -signal.SIGTERM, stdout="", stderr="")
+
+  lines = []
+  result = run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=launcher, out=lines.append)
+  assert result["stopped_by"] == "SIGTERM" and len(result["incomplete"]) == 1
+  assert not result["failed"], lines
+  assert not os.path.exists(os.path.join(str(tmp_path), "toy", run_sweep.FAILED_FILE))
+  # Without a SIGTERM to the sweep, such an exit is a failure.
+  launcher2 = lambda argv, log_path, env=None: subprocess.CompletedProcess(  # noqa: E731
+      argv, -signal.SIGTERM, stdout="", stderr="Terminated")
+  result = run_sweep.run_sweep("toy", 1, str(tmp_path / "b"), launcher=launcher2,
+                               out=lines.append)
+  assert len(result["failed"]) == 2
 
 
 def test_a_sigterm_to_the_sweep_is_passed_on_to_its_train_agents():

@@ -288,6 +288,29 @@ def test_pack_exports_trained_representations_and_untrained_ranges(tmp_path):
   assert not any("exports/monet" in n for n in names)
 
 
+def test_a_pack_over_the_return_limit_travels_in_parts(tmp_path):
+  # The device tool returns files of at most 16 MiB (session 37's pack was 26.5 MB).
+  path = _stand_in_python(tmp_path, ":")
+  runs = tmp_path / "visit"
+  (runs / "agent_lift").mkdir(parents=True)
+  (runs / "agent_lift/chunks.csv").write_text(os.urandom(6000).hex())  # 12 kB, ~6 kB gzipped
+  out = tmp_path / "out"
+  proc = _suite(tmp_path, runs, out, "pack", PACK_CHECKPOINTS="0", PATH=path,
+                PACK_PART_BYTES="5000")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  parts = sorted(p.name for p in out.iterdir() if p.name.startswith("runs.tar.gz"))
+  assert parts[:2] == ["runs.tar.gz.partaa", "runs.tar.gz.partab"], parts
+  assert all((out / p).stat().st_size <= 5000 for p in parts)
+  whole = tmp_path / "whole.tar.gz"
+  whole.write_bytes(b"".join((out / p).read_bytes() for p in parts))
+  with tarfile.open(whole) as tar:
+    assert "./agent_lift/chunks.csv" in tar.getnames()
+  # A later pack under the limit leaves no stale part beside its tarball.
+  proc = _suite(tmp_path, runs, out, "pack", PACK_CHECKPOINTS="0", PATH=path)
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert sorted(p.name for p in out.iterdir() if p.name.startswith("runs")) == ["runs.tar.gz"]
+
+
 def test_a_pack_cut_off_among_its_exports_still_returns_the_measurements(tmp_path):
   # Session 35: a timed pack 20 s before the call's limit was cut off while exporting, and
   # returned nothing. The stand-in exporter outlasts the limit; the CSVs come back all the same.
@@ -347,15 +370,19 @@ def test_untrained_ranges_go_where_run_sweep_looks(tmp_path):
 def test_share_probe_reports_each_job(tmp_path):
   """share_probe: one line per job, ok or FAILED with the error (on CPU: no XLA pool)."""
   env = dict(os.environ, RUNS=str(tmp_path / "runs"), OUT=str(tmp_path / "out"),
-             STAGES="share_probe", PROBE_JOBS="2", PROBE_HOLD_S="0", JAX_PLATFORMS="cpu",
-             XLA_FLAGS="--xla_cpu_use_fusion_emitters=false")
-  env.pop("JAX_COMPILATION_CACHE_DIR", None)
+             STAGES="share_probe", PROBE_JOBS="2", PROBE_HOLD_S="0", PROBE_ENVS="0",
+             JAX_PLATFORMS="cpu", XLA_FLAGS="--xla_cpu_use_fusion_emitters=false")
+  for name in ("JAX_COMPILATION_CACHE_DIR", "XLA_PYTHON_CLIENT_MEM_FRACTION",
+               "XLA_PYTHON_CLIENT_PREALLOCATE"):
+    env.pop(name, None)
   proc = subprocess.run(["bash", SUITE], cwd=ROOT, env=env, capture_output=True, text=True,
                         timeout=300)
   assert proc.returncode == 0, proc.stderr[-2000:]
-  assert "share_probe: 2 jobs at once, XLA_PYTHON_CLIENT_MEM_FRACTION=0.450" in proc.stdout
+  assert "share_probe: 2 jobs at once, MPS=0" in proc.stdout
   lines = (tmp_path / "runs" / "share_probe.txt").read_text().splitlines()
   assert [line.split(":")[0] for line in lines] == ["probe 1 ok", "probe 2 ok"], lines
+  # Each took a study job's share of two (run_sweep.memory_share).
+  assert all("(MEM_FRACTION=0.350, PREALLOCATE=false), 0 envs stepped" in l for l in lines), lines
   # A job that cannot get its device says why.
   env.update(JAX_PLATFORMS="no_such_platform", PROBE_JOBS="1", RUNS=str(tmp_path / "runs2"))
   proc = subprocess.run(["bash", SUITE], cwd=ROOT, env=env, capture_output=True, text=True,
