@@ -39,8 +39,10 @@ class Spec:
 
   def __post_init__(self):
     # A push spec names its initial layout, so that a later change of the default cannot change
-    # what a workdir trains on (`_pin_push_layout`).
+    # what a workdir trains on (`_pin_push_layout`); a pixel spec names its cameras likewise.
     self.env_overrides = _pin_push_layout(self.task, self.env_overrides, "unsolved")
+    if self.inputs == "pixels" and not self.cameras:
+      self.cameras = list(PIXEL_CAMERAS)
 
   def to_dict(self) -> Dict[str, Any]:
     return dataclasses.asdict(self)
@@ -54,6 +56,9 @@ class Spec:
     # Push specs written before 2026-12-19 trained on the lift / stack layout.
     kept["env_overrides"] = _pin_push_layout(kept.get("task", "lift"), kept["env_overrides"],
                                              "shared")
+    # Pixel specs written before 2026-12-21 (session 37) named no cameras and saw three.
+    if kept.get("inputs") == "pixels" and not kept.get("cameras"):
+      kept["cameras"] = list(LEGACY_PIXEL_CAMERAS)
     return cls(**kept)
 
 
@@ -76,6 +81,13 @@ def with_env_overrides(spec: Spec, env_overrides: List[str]) -> Spec:
   kept = [o for o in spec.env_overrides if _setting_name(o) not in given]
   return dataclasses.replace(spec, env_overrides=kept + list(env_overrides))
 
+
+# The pixel agent sees the one third-person 64 px camera the paper's agents see (its section 4),
+# the image the representations embed, so that pixels and representations as inputs compare on
+# one view. Until session 37 it saw three (a policy and critic 3x wider in their first layer:
+# a 17.6 MB warm start, more than the device tool carries beside the tree).
+PIXEL_CAMERAS = ("front_left",)
+LEGACY_PIXEL_CAMERAS = ("front_left", "front_right", "back_left")
 
 # The sim settings of specs written before `env_overrides` existed (sessions 1-9): MuJoCo's
 # default impratio, under which a held cube creeps out of the gripper (BUILD_NOTES.md "Grasp
@@ -101,13 +113,11 @@ def needs_cameras(spec: Spec) -> bool:
   return spec.inputs != "state" or spec.aux_tasks not in ("handcrafted", "none")
 
 
-def default_cameras(spec: Spec) -> Tuple[str, ...]:
-  """Cameras rendered when the spec names none: the pixel agent sees three; a representation
-  (inputs or generated tasks) embeds the first camera only (load_representation's camera 0,
-  the front_left camera the representations are trained on), so only that one is rendered."""
-  if spec.inputs == "pixels":
-    return ("front_left", "front_right", "back_left")
-  return ("front_left",)
+def spec_cameras(spec: Spec) -> Tuple[str, ...]:
+  """The cameras a spec's env renders: those it names (a pixel spec always names its own,
+  PIXEL_CAMERAS unless given), else the front_left camera that a representation (inputs or
+  generated tasks) embeds (load_representation's camera 0, the one they are trained on)."""
+  return tuple(spec.cameras) or ("front_left",)
 
 
 PHYSICS = ("auto", "jax", "warp")
@@ -166,7 +176,7 @@ def make_env(spec: Spec, with_cameras: Optional[bool] = None):
   kwargs = {"impl": impl}
   kwargs.update(sim.env.parse_overrides(spec.env_overrides))
   if with_cameras:
-    kwargs["cameras"] = tuple(spec.cameras) or default_cameras(spec)
+    kwargs["cameras"] = spec_cameras(spec)
     kwargs["image_size"] = spec.image_size
     # Pixel agents store the qpos and re-render their cameras when they read it.
     kwargs["observe_qpos"] = spec.inputs == "pixels"

@@ -8,7 +8,7 @@ env state to the rewards of all K tasks the agent learns (hindsight: every task 
 - inputs 'state': {'features'}; 'pixels': the networks read {'images', 'proprio'}; an env that
   observes its qpos (the Sawyer cell built with `observe_qpos=True`) stores {'qpos', 'proprio'}
   and the images are re-rendered from the qpos when read (store states, render on demand: a
-  1e6-step pixel replay keeps 35 GiB of three 64 px cameras' images, or 0.1 GiB of qpos), other
+  1e6-step pixel replay kept 35 GiB of three 64 px cameras' images, or 0.1 GiB of qpos), other
   envs store the images; 'embedding': {'embedding' = embed(obs), 'proprio'}, with `embed` a
   frozen representation computed at acting time.
 - tasks: the env's handcrafted ones (`state.rewards`, `env.task_names`), or any TaskSet, e.g.
@@ -135,13 +135,12 @@ def make_pixel_decoder(env) -> Callable[[Observation], Observation]:
   """{'qpos' f32[nq], 'proprio'} -> {'images' u8[C, H, W, 3], 'proprio'}: the env's cameras
   rendered from the stored qpos (kinematics of the JAX MJX model, then the env's renderer)."""
   from mujoco import mjx  # pylint: disable=g-import-not-at-top
+  from repmatters import render  # pylint: disable=g-import-not-at-top
   model = mjx.put_model(env.mj_model, impl="jax")
   renderer = env.renderer
 
   def decode(obs):
-    d = mjx.make_data(model, impl="jax").replace(qpos=obs["qpos"])
-    d = mjx.camlight(model, mjx.com_pos(model, mjx.kinematics(model, d)))
-    rgb = renderer(model, d).rgb
+    rgb = renderer(model, render.posed_data(model, obs["qpos"])).rgb
     # The env zeroes the observation of a NaN physics step: black images, as it renders them.
     blank = jnp.all(obs["qpos"] == 0)
     return {"images": jnp.where(blank, jnp.zeros_like(rgb), rgb), "proprio": obs["proprio"]}

@@ -14,7 +14,6 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
 from repmatters import render
 from repmatters import sim
@@ -135,10 +134,7 @@ class SceneView:
 
   def kinematics(self, qpos: jax.Array):
     """qpos f32[nq] -> mjx.Data with body, geom, site and camera poses of that qpos."""
-    d = mjx.make_data(self.model, impl="jax").replace(qpos=qpos)
-    d = mjx.kinematics(self.model, d)
-    d = mjx.com_pos(self.model, d)
-    return mjx.camlight(self.model, d)
+    return render.posed_data(self.model, qpos)
 
   def factors(self, d) -> Dict[str, jax.Array]:
     """Ground-truth factors of kinematics data `d` (quaternions w x y z, w >= 0)."""

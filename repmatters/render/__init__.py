@@ -10,8 +10,9 @@ Backends: "jax" (a pure-JAX ray caster, any device, the reference) and "warp"
 
 from repmatters.render.frame import Frame
 from repmatters.render.frame import Poses
+from repmatters.render.frame import posed_data
 from repmatters.render.jax_backend import JaxRenderer
 from repmatters.render.renderer import make_renderer
 from repmatters.render.renderer import warp_available
 
-__all__ = ["Frame", "Poses", "JaxRenderer", "make_renderer", "warp_available"]
+__all__ = ["Frame", "Poses", "JaxRenderer", "make_renderer", "posed_data", "warp_available"]

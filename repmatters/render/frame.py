@@ -1,7 +1,8 @@
-"""The renderer's output pytree."""
+"""The renderer's output pytree, and the poses it reads."""
 
 import jax
 from flax import struct
+from mujoco import mjx
 
 
 @struct.dataclass
@@ -38,3 +39,11 @@ class Poses:
     return cls(geom_xpos=data.geom_xpos, geom_xmat=data.geom_xmat, cam_xpos=data.cam_xpos,
                cam_xmat=data.cam_xmat, xpos=data.xpos, xmat=data.xmat,
                subtree_com=data.subtree_com)
+
+
+def posed_data(model, qpos: jax.Array):
+  """qpos f32[nq] -> mjx.Data of a JAX-MJX `model` with the body, geom, site, camera and light
+  poses of that qpos (kinematics only, no dynamics): what renderers and rewards read of a
+  stored state."""
+  d = mjx.make_data(model, impl="jax").replace(qpos=qpos)
+  return mjx.camlight(model, mjx.com_pos(model, mjx.kinematics(model, d)))

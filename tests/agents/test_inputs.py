@@ -102,9 +102,16 @@ def test_aux_tasks_none_keeps_only_the_sparse_main_task():
 
 
 def test_only_the_embedded_camera_is_rendered_for_representations():
-  """Pixels see three cameras; a representation (inputs or generated tasks) embeds camera 0."""
-  assert experiment.default_cameras(experiment.Spec(inputs="pixels")) == (
+  """Pixels see the camera a representation (inputs or generated tasks) embeds, camera 0."""
+  spec = experiment.Spec(inputs="pixels")
+  assert spec.cameras == ["front_left"]  # pinned in the spec, as push's layout
+  assert experiment.spec_cameras(spec) == ("front_left",)
+  # A pixel spec written before session 37 named none and saw three cameras: it still does.
+  legacy = dict(spec.to_dict(), cameras=[])
+  assert experiment.spec_cameras(experiment.Spec.from_dict(legacy)) == (
       "front_left", "front_right", "back_left")
-  assert experiment.default_cameras(experiment.Spec(inputs="monet")) == ("front_left",)
-  assert experiment.default_cameras(experiment.Spec(aux_tasks="colour_segmentation")) == (
+  assert experiment.spec_cameras(experiment.Spec(inputs="pixels", cameras=["back_left"])) == (
+      "back_left",)
+  assert experiment.spec_cameras(experiment.Spec(inputs="monet")) == ("front_left",)
+  assert experiment.spec_cameras(experiment.Spec(aux_tasks="colour_segmentation")) == (
       "front_left",)

@@ -24,7 +24,7 @@ def test_stored_qpos_renders_the_frames_the_env_rendered():
   assert set(seen) == {"images", "proprio"}
   np.testing.assert_array_equal(seen["proprio"], state.obs["proprio"])
   images, rendered = np.asarray(seen["images"]), np.asarray(state.obs["images"])
-  assert images.shape == rendered.shape == (3, 16, 16, 3) and images.dtype == np.uint8
+  assert images.shape == rendered.shape == (1, 16, 16, 3) and images.dtype == np.uint8  # front_left
   # The same renderer on the same poses: at most a few edge pixels differ (after reset the env's
   # poses come from its last physics substep, these from the kinematics of the stored qpos).
   differ = np.any(images != rendered, axis=-1)
