@@ -14,6 +14,7 @@ import glob
 import json
 import os
 import sys
+import textwrap
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import matplotlib
@@ -205,8 +206,10 @@ def plot(data, sweep: sweeps.Sweep, out: str, metric: str) -> List[str]:
         ax.legend(fontsize=6, loc="upper left")
     if layout.aggregate:
       _aggregate(axes[i][-1], data, layout, cols, lines, colours, metric)
-  fig.suptitle("%s (median, IQR over seeds; legend: seeds)" % (layout.title or sweep.name),
-               fontsize=10)
+  # Wrapped to the figure's width (about 13 characters an inch at 10 pt): a one-panel slice's
+  # title ran off both edges.
+  title = "%s (median, IQR over seeds; legend: seeds)" % (layout.title or sweep.name)
+  fig.suptitle(textwrap.fill(title, width=max(30, int(13 * 3.6 * ncols))), fontsize=10)
   return save_figure(fig, out, dpi=130)
 
 

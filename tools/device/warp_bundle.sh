@@ -30,7 +30,10 @@ rm -rf .device-w0 .device-w1 .device-w2 .device-w3
 # part but the last (default "$PART0_BYTES", 30 MB since session 25, when the tree reached 14.3
 # MiB: 30 + 49 MB leave both calls room for a tree of about 17 MiB; an even split of 39.6 MB each
 # put call 1 over 64 MiB once the tree reached 9.5 MB). Three parts, e.g. PART_BYTES="20000000
-# 30000000" (20 + 30 + 29 MB), leave room for a tree of about 25 MiB at one more call.
+# 30000000" (20 + 30 + 29 MB), leave room for a tree of about 25 MiB at one more call. Since
+# session 37 (a tree of 33 MB with the carried study runs of docs/studies) four parts of 20 MB,
+# PART_BYTES="20000000 20000000 20000000", each beside the tree alone (.device/ has a call of its
+# own), leave room for a tree of about 44 MiB.
 sizes=${PART_BYTES:-${PART0_BYTES:-30000000}}
 offset=0; k=0
 for n in $sizes; do
