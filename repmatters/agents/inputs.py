@@ -136,8 +136,10 @@ def make_pixel_decoder(env) -> Callable[[Observation], Observation]:
   rendered from the stored qpos (kinematics of the JAX MJX model, then the env's renderer)."""
   from mujoco import mjx  # pylint: disable=g-import-not-at-top
   from repmatters import render  # pylint: disable=g-import-not-at-top
+  renderer = getattr(env, "renderer", None)
+  if renderer is None:
+    raise ValueError("inputs='pixels' needs an env with cameras to render from its qpos")
   model = mjx.put_model(env.mj_model, impl="jax")
-  renderer = env.renderer
 
   def decode(obs):
     rgb = renderer(model, render.posed_data(model, obs["qpos"])).rgb
@@ -152,9 +154,7 @@ def make_inputs(config: Config, env, embed: Optional[EmbedFn] = None,
                 tasks: Optional[TaskSet] = None) -> AgentInputs:
   """The env's observations as config.inputs asks; pixels of an env that observes its qpos
   (`env.observe_qpos`) are stored as qpos and re-rendered when read."""
-  renderer = getattr(env, "renderer", None)
-  stores_qpos = (config.inputs == "pixels" and getattr(env, "observe_qpos", False)
-                 and getattr(renderer, "backend", None) == "jax")
+  stores_qpos = config.inputs == "pixels" and getattr(env, "observe_qpos", False)
   return AgentInputs(observe=make_observe(config, embed, stores_qpos),
                      tasks=tasks if tasks is not None else handcrafted_tasks(env),
                      decode=make_pixel_decoder(env) if stores_qpos else None)

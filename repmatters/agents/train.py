@@ -394,7 +394,9 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       tail = tail + jnp.where(t >= tail_start, alive * s, 0.0)
       final_reward = jnp.where(alive > 0, rewards[:, main], final_reward)
       alive = alive * (1.0 - done.astype(jnp.float32))
-      frame = env_state.obs["images"][0] if record_frames else None
+      frame = None
+      if record_frames:  # (a pixel agent's env observes its qpos: the decoder's images)
+        frame = (env_state.obs if "images" in env_state.obs else agent_obs)["images"][0]
       trace = None
       if trace_envs:
         first = jax.tree.map(lambda x: x[:trace_envs], stepped)

@@ -93,8 +93,9 @@ class SawyerBasketEnv:
   def __init__(self, domain: str, config: Optional[ml_collections.ConfigDict] = None,
                cameras: Sequence[str] = (), image_size: int = 64, render_backend: str = "auto",
                observe_qpos: bool = False):
-    """observe_qpos: obs['qpos'] f32[nq] too, from which a replay re-renders the cameras
-    (repmatters.agents.inputs.make_pixel_decoder)."""
+    """observe_qpos: obs['qpos'] f32[nq] in place of obs['images']: the env renders no images,
+    and a pixel agent renders its cameras from the stored qpos with `self.renderer` (the JAX
+    backend) when it reads them (repmatters.agents.inputs.make_pixel_decoder)."""
     if domain not in rewards.DOMAINS:
       raise ValueError("unknown task domain %r: choose one of %s"
                        % (domain, ", ".join(sorted(rewards.DOMAINS))))
@@ -124,8 +125,12 @@ class SawyerBasketEnv:
       if unknown:
         raise ValueError("unknown cameras %s: choose from %s" % (unknown, scene.CAMERA_NAMES))
       from repmatters import render  # pylint: disable=import-outside-toplevel
-      self.renderer = render.make_renderer(self.mj_model, cameras=self.cameras, height=image_size,
-                                           width=image_size, backend=render_backend)
+      if self.observe_qpos and render_backend not in ("auto", "jax"):
+        raise ValueError("observe_qpos renders images from a stored qpos with the jax renderer, "
+                         "not %r: pass render_backend='jax'" % render_backend)
+      self.renderer = render.make_renderer(
+          self.mj_model, cameras=self.cameras, height=image_size, width=image_size,
+          backend="jax" if self.observe_qpos else render_backend)
 
   # ------------------------------------------------------------------ helpers
   def _make_data(self):
@@ -225,7 +230,7 @@ class SawyerBasketEnv:
     return jnp.stack([values[n] for n in self.task_names]), values
 
   def _render(self, data):
-    if self.renderer is None:
+    if self.renderer is None or self.observe_qpos:  # (a qpos observer's agent renders them)
       return None
     return self.renderer(self.mjx_model, data).rgb
 

@@ -3,7 +3,9 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
+from repmatters import sim
 from repmatters.agents import experiment
 from repmatters.agents import train as train_lib
 from repmatters.agents.config import Config
@@ -18,12 +20,16 @@ def test_stored_qpos_renders_the_frames_the_env_rendered():
   spec = experiment.Spec(task="lift", inputs="pixels", physics="jax", image_size=16)
   _, env, inputs = experiment.build(spec)
   state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+  assert "images" not in state.obs  # the env renders none: the agent renders them from the qpos
   stored = jax.jit(inputs.observe)(state.obs)
   assert set(stored) == {"qpos", "proprio"} and stored["qpos"].shape == (env.mj_model.nq,)
   seen = jax.jit(inputs.network_obs)(stored)
   assert set(seen) == {"images", "proprio"}
   np.testing.assert_array_equal(seen["proprio"], state.obs["proprio"])
-  images, rendered = np.asarray(seen["images"]), np.asarray(state.obs["images"])
+  # The frames the same env renders when it does not observe its qpos (same reset key).
+  reference = sim.make_env("lift", cameras=env.cameras, image_size=16, impl="jax")
+  rendered = np.asarray(jax.jit(reference.reset)(jax.random.PRNGKey(0)).obs["images"])
+  images = np.asarray(seen["images"])
   assert images.shape == rendered.shape == (1, 16, 16, 3) and images.dtype == np.uint8  # front_left
   # The same renderer on the same poses: at most a few edge pixels differ (after reset the env's
   # poses come from its last physics substep, these from the kinematics of the stored qpos).
@@ -49,3 +55,24 @@ def test_the_pixel_replay_keeps_qpos_not_images():
   assert set(abstract.learner.normalizer.mean) == {"proprio"}
   new_state, _ = jax.eval_shape(trainer.chunk, abstract)
   assert jax.tree.structure(new_state) == jax.tree.structure(abstract)
+
+
+def test_a_qpos_observer_needs_the_jax_renderer():
+  with pytest.raises(ValueError, match="jax renderer"):
+    sim.make_env("lift", cameras=("front_left",), image_size=16, impl="jax",
+                 render_backend="warp", observe_qpos=True)
+
+
+def test_a_pixel_agents_evaluation_frames_come_from_its_decoder():
+  # The env of a pixel agent renders no images; the GIF frames are those the policy saw.
+  spec = experiment.Spec(task="lift", inputs="pixels", physics="jax", image_size=16,
+                         episode_length=3)
+  _, env, inputs = experiment.build(spec)
+  trainer = train_lib.make_train(TINY, env, inputs)
+  state = trainer.init(jax.random.PRNGKey(0))
+  out = trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                         jax.random.PRNGKey(1), 1, tasks=(inputs.main_task,),
+                         record_frames=True)
+  frames = np.asarray(out["frames"])
+  assert frames.shape == (3, 1, 16, 16, 3) and frames.dtype == np.uint8, frames.shape
+  assert frames.std() > 0  # a rendered scene, not blank images
