@@ -2,6 +2,10 @@
 
   python experiments/collect_sweep.py --returned=/tmp/visit/sweeps --into=docs/studies \
       --note="H100, session 37"
+  python experiments/collect_sweep.py --returned=/work/.device/6 ...   # the pack itself
+
+`--returned` is a visit's sweep root, or a folder holding the device suite's pack as it came
+back (`runs.tar.gz`, or its 15 MB parts `runs.tar.gz.part*`), whose `sweeps/` it unpacks.
 
 A study run needs more env steps than one GPU visit gives it, and its checkpoint (15 MB and
 more) is too big to keep, so each visit returns, per <sweep>/<run>/seed_<k>: episodes.csv,
@@ -14,10 +18,14 @@ unfinished run from its warm start and skips the finished ones; `plot.py --root=
 the curves over all visits.
 """
 
+import contextlib
 import csv
+import glob
 import os
 import shutil
 import sys
+import tarfile
+import tempfile
 import time
 from typing import Dict, List, Tuple
 
@@ -65,8 +73,38 @@ def merge_csv(carried_path: str, returned_path: str) -> Tuple[int, float]:
   return len(kept), shift
 
 
-def collect(returned: str, into: str, note: str = "", out=print) -> int:
-  """Folds every <sweep>/<run>/seed_<k> under `returned` into `into`; returns how many."""
+PACK = "runs.tar.gz"  # experiments/device_suite.sh's pack, whole or in parts
+
+
+@contextlib.contextmanager
+def sweep_root(returned: str):
+  """`returned` itself, or the `sweeps/` of the pack in that folder, unpacked for the call."""
+  parts = sorted(glob.glob(os.path.join(returned, PACK + ".part*")))
+  whole = os.path.join(returned, PACK)
+  if not os.path.isfile(whole) and not parts:
+    yield returned
+    return
+  with tempfile.TemporaryDirectory() as tmp:
+    tarball = whole
+    if not os.path.isfile(whole):
+      tarball = os.path.join(tmp, PACK)
+      with open(tarball, "wb") as f:
+        for part in parts:
+          with open(part, "rb") as src:
+            shutil.copyfileobj(src, f)
+    try:
+      with tarfile.open(tarball) as tar:
+        members = [m for m in tar.getmembers()
+                   if os.path.normpath(m.name).split(os.sep)[0] == "sweeps"]
+        tar.extractall(os.path.join(tmp, "out"), members=members, filter="data")
+    except (tarfile.TarError, EOFError) as e:
+      raise ValueError("%s: the pack does not unpack (%s; a part missing?)" % (returned, e))
+    yield os.path.join(tmp, "out", "sweeps")
+
+
+def collect(returned: str, into: str, note: str = "", out=print, shown_as: str = "") -> int:
+  """Folds every <sweep>/<run>/seed_<k> under `returned` into `into`; returns how many
+  (visits.txt names the sources under `shown_as` in place of `returned` where given)."""
   if not os.path.isdir(returned):
     raise FileNotFoundError("no returned sweep root %s" % returned)
   count = 0
@@ -98,8 +136,9 @@ def collect(returned: str, into: str, note: str = "", out=print) -> int:
         span = "%s -> %s env steps" % (before[-1]["env_steps"] if before else 0,
                                         after[-1]["env_steps"] if after else 0)
         warm = os.path.isfile(os.path.join(src, "warm_start.npz"))
+        shown = shown_as + src[len(returned):] if shown_as else src
         line = "%s %s: %s; %s; warm start %s%s%s" % (
-            time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), src, span,
+            time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), shown, span,
             ", ".join("%s +%d rows" % kv for kv in added.items()),
             "replaced" if warm else "NOT returned (the next visit starts it anew)",
             "; DONE" if os.path.isfile(os.path.join(src, "DONE")) else "",
@@ -114,7 +153,10 @@ def collect(returned: str, into: str, note: str = "", out=print) -> int:
 def main(argv):
   del argv
   try:
-    n = collect(FLAGS.returned, FLAGS.into, FLAGS.note)
+    with sweep_root(FLAGS.returned) as returned:
+      n = collect(returned, FLAGS.into, FLAGS.note,
+                  shown_as="" if returned == FLAGS.returned else
+                  os.path.join(FLAGS.returned, PACK) + ":sweeps")
   except (FileNotFoundError, ValueError) as e:
     print("collect_sweep: %s" % e, file=sys.stderr)
     return 1
@@ -123,7 +165,8 @@ def main(argv):
 
 
 if __name__ == "__main__":
-  flags.DEFINE_string("returned", None, "a visit's sweep root (<root>/<sweep>/<run>/seed_<k>)",
+  flags.DEFINE_string("returned", None, "a visit's sweep root (<root>/<sweep>/<run>/seed_<k>), "
+                      "or the folder its pack came back in (runs.tar.gz or runs.tar.gz.part*)",
                       required=True)
   flags.DEFINE_string("into", "docs/studies", "the carried root (run_sweep.py --carried_root)")
   flags.DEFINE_string("note", "", "what ran them, for visits.txt (card, session)")

@@ -115,3 +115,40 @@ def test_a_run_goes_on_in_a_later_visit_from_its_warm_start(tmp_path, monkeypatc
 def test_collect_says_when_nothing_was_returned(tmp_path):
   with pytest.raises(FileNotFoundError, match="no returned sweep root"):
     collect_sweep.collect(str(tmp_path / "missing"), str(tmp_path / "into"))
+
+
+def test_a_returned_pack_is_read_whole_or_in_parts(tmp_path):
+  """--returned may be the folder the device suite's pack came back in (runs.tar.gz, or the
+  15 MB parts a pack over the 16 MiB return limit travels in)."""
+  import tarfile  # pylint: disable=import-outside-toplevel
+  visit = tmp_path / "visit"
+  _write(str(visit / "sweeps/toy/run_a/seed_0/episodes.csv"), [(100, 1.0, 0), (200, 2.0, 1)])
+  (visit / "other.log").write_text("not a sweep")
+  back = tmp_path / "back"
+  back.mkdir()
+  with tarfile.open(back / "runs.tar.gz", "w:gz") as tar:
+    tar.add(visit / "sweeps", arcname="./sweeps")
+    tar.add(visit / "other.log", arcname="./other.log")
+  data = (back / "runs.tar.gz").read_bytes()
+  with collect_sweep.sweep_root(str(back)) as root:
+    assert os.path.isfile(os.path.join(root, "toy/run_a/seed_0/episodes.csv"))
+    assert collect_sweep.collect(root, str(tmp_path / "into1"), out=lambda *_: None,
+                                 shown_as="back/runs.tar.gz:sweeps") == 1
+  assert not os.path.exists(root)  # unpacked for the call only
+  visits = (tmp_path / "into1/toy/run_a/seed_0/visits.txt").read_text()
+  assert "back/runs.tar.gz:sweeps/toy/run_a/seed_0: 0 -> 200 env steps" in visits, visits
+  # In parts: joined in order.
+  os.remove(back / "runs.tar.gz")
+  for k, name in enumerate(("partaa", "partab", "partac")):
+    (back / ("runs.tar.gz." + name)).write_bytes(data[k * len(data) // 3:(k + 1) * len(data) // 3])
+  with collect_sweep.sweep_root(str(back)) as root:
+    assert collect_sweep.collect(root, str(tmp_path / "into2"), out=lambda *_: None) == 1
+  assert _rows(str(tmp_path / "into2/toy/run_a/seed_0/episodes.csv")) == [(100, 1.0), (200, 2.0)]
+  # A part missing: said, not a half-collected visit.
+  os.remove(back / "runs.tar.gz.partab")
+  with pytest.raises(ValueError, match="does not unpack"):
+    with collect_sweep.sweep_root(str(back)):
+      pass
+  # A sweep root is used as it is.
+  with collect_sweep.sweep_root(str(visit / "sweeps")) as root:
+    assert root == str(visit / "sweeps")
