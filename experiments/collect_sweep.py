@@ -94,9 +94,11 @@ def sweep_root(returned: str):
             shutil.copyfileobj(src, f)
     try:
       with tarfile.open(tarball) as tar:
-        members = [m for m in tar.getmembers()
-                   if os.path.normpath(m.name).split(os.sep)[0] == "sweeps"]
-        tar.extractall(os.path.join(tmp, "out"), members=members, filter="data")
+        # Plain files and folders under sweeps/ only (no links, nothing outside it).
+        members = [m for m in tar.getmembers() if (m.isfile() or m.isdir())
+                   and os.path.normpath(m.name).split(os.sep)[0] == "sweeps"]
+        safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}  # (3.11.4 on)
+        tar.extractall(os.path.join(tmp, "out"), members=members, **safe)
     except (tarfile.TarError, EOFError) as e:
       raise ValueError("%s: the pack does not unpack (%s; a part missing?)" % (returned, e))
     yield os.path.join(tmp, "out", "sweeps")
