@@ -57,6 +57,8 @@ flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many sec
                    "with it set, a due in-training evaluation checkpoints first and is skipped "
                    "once the run is past its stop")
 flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every N chunks (0: off)")
+flags.DEFINE_integer("eval_from_env_steps", 0, "skip the in-training evaluations before this "
+                     "many env steps (needs --eval_every_chunks)")
 flags.DEFINE_float("stop_at_success", 0.0, "stop (saved) once an in-training evaluation's "
                   "main-task success at the episode's end reaches this (the scheduled "
                   "evaluation under sacq / sacq_improved, greedy under uniform; needs "
@@ -119,7 +121,8 @@ def main(argv):
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
       save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices,
-      warm_start=FLAGS.warm_start, stop_at_success=FLAGS.stop_at_success)
+      warm_start=FLAGS.warm_start, stop_at_success=FLAGS.stop_at_success,
+      eval_from_env_steps=FLAGS.eval_from_env_steps)
   print(json.dumps(summary, indent=1, sort_keys=True))
   # Stopped by Ctrl-C / SIGTERM after saving: the shell's code for it, so that a script (and
   # run_sweep) sees an interrupted run, which the same command resumes.

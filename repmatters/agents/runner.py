@@ -106,8 +106,13 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                  total_env_steps: int, checkpoint_every_s: float = 300.0,
                  stop_after_s: float = 0.0, eval_every_chunks: int = 0, progress: bool = True,
                  save_replay: bool = True, num_devices: Optional[int] = 1,
-                 warm_start: str = "", stop_at_success: float = 0.0) -> Dict[str, Any]:
+                 warm_start: str = "", stop_at_success: float = 0.0,
+                 eval_from_env_steps: int = 0) -> Dict[str, Any]:
   """Trains (resuming if the workdir has a checkpoint); returns the last chunk summary.
+
+  eval_every_chunks: an in-training evaluation every N chunks, once the run has reached
+  eval_from_env_steps (earlier ones are skipped: a lift run from scratch scores 0 for its first
+  3M steps, and each evaluation costs about 9 s on an H100, session 36).
 
   warm_start: a warm_start.py file (.npz) to start from when the workdir has no checkpoint
   yet (a workdir that has one resumes from it and ignores this); one workdir only.
@@ -142,13 +147,17 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   for name, value, zero in (
       ("total_env_steps", total_env_steps, "only a checkpoint of the initial state"),
       ("stop_after_s", stop_after_s, "never stop early"),
-      ("eval_every_chunks", eval_every_chunks, "no in-training evaluation")):
+      ("eval_every_chunks", eval_every_chunks, "no in-training evaluation"),
+      ("eval_from_env_steps", eval_from_env_steps, "evaluate from the start")):
     if value < 0:
       raise ValueError("%s=%s must be >= 0 (0: %s)" % (name, value, zero))
   if not checkpoint_every_s > 0:
     raise ValueError("checkpoint_every_s=%s must be > 0" % checkpoint_every_s)
   if not 0.0 <= stop_at_success <= 1.0:
     raise ValueError("stop_at_success=%s must be in [0, 1] (0: off)" % stop_at_success)
+  if eval_from_env_steps and not eval_every_chunks:
+    raise ValueError("eval_from_env_steps=%d needs in-training evaluations: set "
+                     "eval_every_chunks" % eval_from_env_steps)
   if stop_at_success and not eval_every_chunks:
     raise ValueError("stop_at_success=%s needs in-training evaluations: set eval_every_chunks"
                      % stop_at_success)
@@ -271,7 +280,8 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                  for m in summaries]
         saved = False
         eval_due = (bool(eval_every_chunks) and chunks % eval_every_chunks == 0
-                    and stop.requested is None)
+                    and stop.requested is None
+                    and min(int(m["env_steps"]) for m in summaries) >= eval_from_env_steps)
         if eval_due and stop_after_s:
           # A run that must stop keeps this chunk whatever the evaluation costs (the first one
           # compiles its programs), and one already past its stop skips the evaluation

@@ -66,6 +66,7 @@ def test_a_bad_spec_fails_before_anything_is_written(tmp_path, changes, message)
     ({"total_env_steps": -5}, r"total_env_steps=-5 must be >= 0"),
     ({"stop_after_s": -1.0}, r"stop_after_s=-1.0 must be >= 0"),
     ({"eval_every_chunks": -1}, r"eval_every_chunks=-1 must be >= 0"),
+    ({"eval_from_env_steps": 1000}, r"eval_from_env_steps=1000 needs in-training evaluations"),
     ({"checkpoint_every_s": 0.0}, r"checkpoint_every_s=0.0 must be > 0"),
     ({"stop_at_success": 1.5}, r"stop_at_success=1.5 must be in \[0, 1\]"),
     ({"stop_at_success": 0.8}, r"stop_at_success=0.8 needs in-training evaluations"),

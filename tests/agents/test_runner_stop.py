@@ -40,6 +40,13 @@ def test_a_stopping_run_saves_before_each_evaluation(tmp_path):
   assert _steps(plain) == [3 * PER_CHUNK]
 
 
+def test_evaluations_start_at_eval_from_env_steps(tmp_path):
+  workdir = str(tmp_path / "run")
+  runner.run_training(SPEC, workdir, 3 * PER_CHUNK, checkpoint_every_s=1e9, eval_every_chunks=1,
+                      eval_from_env_steps=2 * PER_CHUNK, progress=False)
+  assert [r["eval/success"] != "" for r in _chunk_rows(workdir)] == [False, True, True]
+
+
 def test_a_run_past_its_stop_skips_the_due_evaluation_and_stops(tmp_path):
   workdir = str(tmp_path / "run")
   out = runner.run_training(SPEC, workdir, 3 * PER_CHUNK, stop_after_s=0.001,
