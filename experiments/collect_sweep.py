@@ -78,11 +78,12 @@ PACK = "runs.tar.gz"  # experiments/device_suite.sh's pack, whole or in parts
 
 @contextlib.contextmanager
 def sweep_root(returned: str):
-  """`returned` itself, or the `sweeps/` of the pack in that folder, unpacked for the call."""
+  """(root, shown_as): `returned` itself and "", or the `sweeps/` of the pack in that folder,
+  unpacked for the call, and the name visits.txt gives it (collect's `shown_as`)."""
   parts = sorted(glob.glob(os.path.join(returned, PACK + ".part*")))
   whole = os.path.join(returned, PACK)
   if not os.path.isfile(whole) and not parts:
-    yield returned
+    yield returned, ""
     return
   with tempfile.TemporaryDirectory() as tmp:
     tarball = whole
@@ -101,7 +102,7 @@ def sweep_root(returned: str):
         tar.extractall(os.path.join(tmp, "out"), members=members, **safe)
     except (tarfile.TarError, EOFError) as e:
       raise ValueError("%s: the pack does not unpack (%s; a part missing?)" % (returned, e))
-    yield os.path.join(tmp, "out", "sweeps")
+    yield os.path.join(tmp, "out", "sweeps"), whole + ":sweeps"
 
 
 def collect(returned: str, into: str, note: str = "", out=print, shown_as: str = "") -> int:
@@ -155,10 +156,8 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
 def main(argv):
   del argv
   try:
-    with sweep_root(FLAGS.returned) as returned:
-      n = collect(returned, FLAGS.into, FLAGS.note,
-                  shown_as="" if returned == FLAGS.returned else
-                  os.path.join(FLAGS.returned, PACK) + ":sweeps")
+    with sweep_root(FLAGS.returned) as (returned, shown_as):
+      n = collect(returned, FLAGS.into, FLAGS.note, shown_as=shown_as)
   except (FileNotFoundError, ValueError) as e:
     print("collect_sweep: %s" % e, file=sys.stderr)
     return 1

@@ -143,7 +143,8 @@ def make_pixel_decoder(env) -> Callable[[Observation], Observation]:
 
   def decode(obs):
     rgb = renderer(model, render.posed_data(model, obs["qpos"])).rgb
-    # The env zeroes the observation of a NaN physics step: black images, as it renders them.
+    # The env zeroes the observation of a NaN physics step (qpos too): black images, as an env
+    # that renders its own images gives them for such a step.
     blank = jnp.all(obs["qpos"] == 0)
     return {"images": jnp.where(blank, jnp.zeros_like(rgb), rgb), "proprio": obs["proprio"]}
 

@@ -223,6 +223,8 @@ class SawyerBasketEnv:
     proprio = jnp.concatenate([frame[None], hist], 0)                  # [H, P]
     obs = {"proprio": proprio.ravel(),
            "features": jnp.concatenate([frame, self._cube_features(data)])}
+    if self.observe_qpos:
+      obs["qpos"] = data.qpos.astype(jnp.float32)
     return obs, proprio[:-1], facts
 
   def _rewards(self, facts: rewards.Facts) -> Tuple[jax.Array, Dict[str, jax.Array]]:
@@ -275,8 +277,6 @@ class SawyerBasketEnv:
     info["proprio_history"] = jnp.broadcast_to(obs["proprio"][:PROPRIO_SIZE],
                                                (PROPRIO_HISTORY - 1, PROPRIO_SIZE))
     obs["proprio"] = jnp.tile(obs["proprio"][:PROPRIO_SIZE], PROPRIO_HISTORY)
-    if self.observe_qpos:
-      obs["qpos"] = data.qpos.astype(jnp.float32)
     rew, values = self._rewards(facts)
     info["initial_rewards"] = rew
     images = self._render(data)
@@ -316,8 +316,6 @@ class SawyerBasketEnv:
     info["last_cmd"] = jnp.concatenate([cmd.qdot, cmd.finger_speed[None] / scene.TICKS_MAX])
     obs, hist, facts = self._observe(data, info)
     info["proprio_history"] = hist
-    if self.observe_qpos:
-      obs["qpos"] = data.qpos.astype(jnp.float32)
     rew, values = self._rewards(facts)
     # NaN physics: zero what the learner would read and end the episode.
     rew = jnp.where(nan, 0.0, rew)

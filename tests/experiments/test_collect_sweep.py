@@ -130,10 +130,11 @@ def test_a_returned_pack_is_read_whole_or_in_parts(tmp_path):
     tar.add(visit / "sweeps", arcname="./sweeps")
     tar.add(visit / "other.log", arcname="./other.log")
   data = (back / "runs.tar.gz").read_bytes()
-  with collect_sweep.sweep_root(str(back)) as root:
+  with collect_sweep.sweep_root(str(back)) as (root, shown_as):
     assert os.path.isfile(os.path.join(root, "toy/run_a/seed_0/episodes.csv"))
+    assert shown_as == str(back / "runs.tar.gz") + ":sweeps"
     assert collect_sweep.collect(root, str(tmp_path / "into1"), out=lambda *_: None,
-                                 shown_as="back/runs.tar.gz:sweeps") == 1
+                                 shown_as=shown_as) == 1
   assert not os.path.exists(root)  # unpacked for the call only
   visits = (tmp_path / "into1/toy/run_a/seed_0/visits.txt").read_text()
   assert "back/runs.tar.gz:sweeps/toy/run_a/seed_0: 0 -> 200 env steps" in visits, visits
@@ -141,7 +142,7 @@ def test_a_returned_pack_is_read_whole_or_in_parts(tmp_path):
   os.remove(back / "runs.tar.gz")
   for k, name in enumerate(("partaa", "partab", "partac")):
     (back / ("runs.tar.gz." + name)).write_bytes(data[k * len(data) // 3:(k + 1) * len(data) // 3])
-  with collect_sweep.sweep_root(str(back)) as root:
+  with collect_sweep.sweep_root(str(back)) as (root, _):
     assert collect_sweep.collect(root, str(tmp_path / "into2"), out=lambda *_: None) == 1
   assert _rows(str(tmp_path / "into2/toy/run_a/seed_0/episodes.csv")) == [(100, 1.0), (200, 2.0)]
   # A part missing: said, not a half-collected visit.
@@ -150,5 +151,5 @@ def test_a_returned_pack_is_read_whole_or_in_parts(tmp_path):
     with collect_sweep.sweep_root(str(back)):
       pass
   # A sweep root is used as it is.
-  with collect_sweep.sweep_root(str(visit / "sweeps")) as root:
-    assert root == str(visit / "sweeps")
+  with collect_sweep.sweep_root(str(visit / "sweeps")) as (root, shown_as):
+    assert (root, shown_as) == (str(visit / "sweeps"), "")
