@@ -139,7 +139,9 @@ def make_pixel_decoder(env) -> Callable[[Observation], Observation]:
   renderer = getattr(env, "renderer", None)
   if renderer is None:
     raise ValueError("inputs='pixels' needs an env with cameras to render from its qpos")
-  model = mjx.put_model(env.mj_model, impl="jax")
+  # Kinematics runs on a JAX-MJX model: the env's own where it runs JAX physics.
+  model = (env.mjx_model if getattr(env, "impl", None) == "jax"
+           else mjx.put_model(env.mj_model, impl="jax"))
 
   def decode(obs):
     rgb = renderer(model, render.posed_data(model, obs["qpos"])).rgb
