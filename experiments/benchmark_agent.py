@@ -1,6 +1,7 @@
 """Env-steps/s and learner updates/s of the training program, alone or as a population.
 
   python experiments/benchmark_agent.py --task=lift --num_seeds=1,2,4,8 --chunks=3
+  python experiments/benchmark_agent.py --task=lift --inputs=pixels --num_seeds=1
 
 For each population size P (train_agent --num_seeds=P: P seeds in one program, their envs
 stepped as one batch) the training program is compiled, run for warm-up chunks (until the
@@ -32,6 +33,13 @@ _SEEDS = flags.DEFINE_list("num_seeds", ["1", "2", "4"], "population sizes to ti
 _CHUNKS = flags.DEFINE_integer("chunks", 3, "timed chunks per population size")
 _OVERRIDE = flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
 _EPISODE_LENGTH = flags.DEFINE_integer("episode_length", 0, "episode length (0: the env's)")
+_INPUTS = flags.DEFINE_string("inputs", "state", "state | pixels | <representation name> (as "
+                              "train_agent.py; pixel agents render their camera from the qpos)")
+_REP_DIR = flags.DEFINE_string("representation_dir", "", "directory of the frozen representation")
+_REP_SIZE = flags.DEFINE_integer("representation_size", 0,
+                                 "embedding size of the representation (0: its own)")
+_CAMERAS = flags.DEFINE_list("cameras", [], "camera names for pixel / representation inputs")
+_IMAGE_SIZE = flags.DEFINE_integer("image_size", 64, "camera image size")
 _PHYSICS = flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
                              "MJX backend (auto: MuJoCo Warp on a GPU where warp-lang imports)")
 _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
@@ -86,9 +94,11 @@ def main(_):
     raise app.UsageError("--num_seeds values must be >= 1, got %s" % sizes)
   flag_checks.at_least_one(_CHUNKS)
   output_paths.make_folder_for(_JSON.value)
-  spec = experiment.Spec(task=_TASK.value, num_envs=_NUM_ENVS.value,
-                         episode_length=_EPISODE_LENGTH.value, overrides=list(_OVERRIDE.value),
-                         physics=_PHYSICS.value)
+  spec = experiment.Spec(task=_TASK.value, inputs=_INPUTS.value, num_envs=_NUM_ENVS.value,
+                         representation_dir=_REP_DIR.value,
+                         representation_size=_REP_SIZE.value, cameras=list(_CAMERAS.value),
+                         image_size=_IMAGE_SIZE.value, episode_length=_EPISODE_LENGTH.value,
+                         overrides=list(_OVERRIDE.value), physics=_PHYSICS.value)
   print("%9s %14s %18s %12s %18s %10s %8s %8s" % ("num_seeds", "env-steps/s", "per member",
                                                   "updates/s", "per member", "compile s", "GiB",
                                                   "physics"))
@@ -96,7 +106,8 @@ def main(_):
   trainer = train_lib.make_train(config, env, inputs)
   for size in sizes:
     r = measure(trainer, size, _CHUNKS.value)
-    r.update(task=spec.task, overrides=list(spec.overrides),
+    r.update(task=spec.task, inputs=spec.inputs, cameras=list(spec.cameras),
+             image_size=spec.image_size, overrides=list(spec.overrides),
              physics=getattr(trainer.env, "impl", None),
              steps_per_chunk=trainer.steps_per_chunk)
     mem = r["peak_gpu_memory_gib"]

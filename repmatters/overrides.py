@@ -40,7 +40,9 @@ def typed_like(current: Any, text: str, name: str = "") -> Any:
     if isinstance(current, tuple):
       return tuple(_integer(v) for v in text.split(":") if v)
   except ValueError as e:
-    hint = " (one name=value per override)" if "," in text and "=" in text else ""
+    hint = (" (one name=value per override)" if "," in text and "=" in text else
+            " (a tuple's values are colon-separated, e.g. 4:4:4)"
+            if isinstance(current, tuple) and "," in text else "")
     raise ValueError("%scannot read %r as %s (%s)%s"
                      % (field, text, type(current).__name__, e, hint)) from None
   if isinstance(current, str):

@@ -20,6 +20,7 @@ def test_values_take_the_type_of_the_field():
     (True, "flase", r"'flase' is not a boolean"),
     (0.5, "fast", r"^n: cannot read 'fast' as float"),
     ((1,), "64:6.5", r"'6.5' is not an integer"),
+    ((1,), "4,4,4", r"colon-separated, e\.g\. 4:4:4"),
 ])
 def test_bad_text_names_the_field_and_the_reason(current, text, message):
   with pytest.raises(ValueError, match=message):

@@ -49,3 +49,19 @@ def test_benchmark_acting_only_program_ends_its_warm_up(tmp_path):
     (row,) = [json.loads(line) for line in f]
   assert row["updates_per_s"] == 0 and row["env_steps_per_s"] > 0
   assert 1 <= row["warmup_chunks"] < 50
+
+
+def test_benchmark_times_a_pixel_agent(tmp_path):
+  """--inputs / --image_size reach the spec: the pixel program is the one timed."""
+  out_json = str(tmp_path / "bench.jsonl")
+  flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
+  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1",
+                         "--chunks=1", "--inputs=pixels", "--image_size=8",
+                         "--override=conv_channels=4:4:4", "--json_out=" + out_json] + flags,
+                        cwd=ROOT, env=dict(os.environ, JAX_PLATFORMS="cpu"),
+                        capture_output=True, text=True, timeout=400)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+  with open(out_json) as f:
+    (row,) = [json.loads(line) for line in f]
+  assert row["inputs"] == "pixels" and row["image_size"] == 8
+  assert row["updates_per_s"] > 0 and row["env_steps_per_s"] > 0
