@@ -69,6 +69,19 @@ range_job() {
     --dataset_dir="$RUNS/dataset" --num_batches=${RANGE_BATCHES:-40} >> "$log" 2>&1
 }
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
+# The study stage's sweep under `timeout $1`, each job stopping itself after $2 s, logged to $3.
+# Each job gets MEM_FRACTION of the GPU when it is set (so that "agents+study" fits), else
+# run_sweep's share for STUDY_PARALLEL jobs (run_sweep.memory_share).
+study_sweep() {
+  ${MEM_FRACTION:+env XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION} \
+  timeout "$1" python3 experiments/run_sweep.py --sweep=${STUDY:-scheduling:lift} \
+    --seeds=${STUDY_SEEDS:-1} --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
+    --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
+    --extra_flag=--stop_after_s="$2" --extra_flag=--save_replay=false \
+    --extra_flag=--progress=false ${STUDY_POPULATION:+--population} \
+    ${STUDY_CARRIED:+--carried_root="$STUDY_CARRIED"} \
+    $(for f in ${STUDY_FLAGS:-}; do printf -- "--extra_flag=%s " "$f"; done) > "$3" 2>&1
+}
 # $RUNS' CSVs, JSONs, logs and texts under 4 MB (not checkpoints), warm starts, exported params,
 # each workdir's newest figure, as $OUT/runs.tar.gz. Written beside it and then renamed, so a pack
 # cut off mid-tar leaves the last whole tarball in place. (tar's nonzero exit for a log that grew
@@ -311,18 +324,22 @@ run_stage() {
         pids+=($!)
       done < /tmp/missing_ranges.txt
       wait_all "${pids[@]}" || echo "an embedding range failed (representations/*/range_*.log)"
-      # Each job gets MEM_FRACTION of the GPU when it is set (so that "agents+study" fits),
-      # else run_sweep's 0.9 / STUDY_PARALLEL.
-      ${MEM_FRACTION:+env XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION} \
-      timeout ${STUDY_TIMEOUT:-480} python3 experiments/run_sweep.py --sweep=${STUDY:-scheduling:lift} \
-        --seeds=${STUDY_SEEDS:-1} --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
-        --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
-        --extra_flag=--stop_after_s=${STUDY_RUN_S:-400} --extra_flag=--save_replay=false \
-        --extra_flag=--progress=false ${STUDY_POPULATION:+--population} \
-        ${STUDY_CARRIED:+--carried_root="$STUDY_CARRIED"} \
-        $(for f in ${STUDY_FLAGS:-}; do printf -- "--extra_flag=%s " "$f"; done) \
-        > "$RUNS/study.log" 2>&1
+      local study_t0=$SECONDS study_timeout=${STUDY_TIMEOUT:-480} study_run_s=${STUDY_RUN_S:-400}
+      study_sweep "$study_timeout" "$study_run_s" "$RUNS/study.log"
       echo "run_sweep rc=$?"; tail -20 "$RUNS/study.log"
+      # Under MPS a job that fails can take the MPS server, and every other job, with it
+      # (session 37). If any job failed and at least STUDY_MPS_RETRY_S s of the stage are left,
+      # MPS stops and the sweep goes on without it (the failed runs again, the others resume).
+      local left=$((study_timeout - (SECONDS - study_t0)))
+      if [ "${MPS:-0}" = 1 ] && [ "${STUDY_MPS_FALLBACK:-1}" = 1 ] && \
+         grep -q -E "^sweep .* [1-9][0-9]* failed" "$RUNS/study.log" && \
+         [ "$left" -ge "${STUDY_MPS_RETRY_S:-120}" ]; then
+        echo "study: jobs failed under MPS; MPS off, the sweep again for its last $left s"
+        echo quit | nvidia-cuda-mps-control; MPS=0
+        unset CUDA_MPS_PIPE_DIRECTORY CUDA_MPS_LOG_DIRECTORY
+        study_sweep "$left" "$((study_run_s - (study_timeout - left)))" "$RUNS/study_no_mps.log"
+        echo "run_sweep (no MPS) rc=$?"; tail -20 "$RUNS/study_no_mps.log"
+      fi
       python3 experiments/plot.py --root="$RUNS/sweeps" --sweep=${STUDY:-scheduling:lift} \
         --out="$RUNS/suite_figures/$(echo ${STUDY:-scheduling:lift} | tr : _)" 2>&1 | tail -3 ;;
     unpack)

@@ -416,3 +416,56 @@ def test_pack_returns_each_study_runs_warm_start(tmp_path):
                "sweeps/inputs/lift-pixels/seed_0/warm_start.npz",
                "./sweeps/inputs/lift-state/seed_0/episodes.csv"):
     assert name in names, names
+
+
+def _sweep_calls(tmp_path):
+  return [line for line in (tmp_path / "calls").read_text().splitlines() if "run_sweep.py" in line
+          and "--missing_ranges" not in line]
+
+
+def test_a_study_whose_jobs_fail_under_mps_goes_on_without_it(tmp_path):
+  """Jobs that fail under MPS (session 37: one crash takes the MPS server and the rest) stop
+  MPS; the sweep runs again without it for what is left of the stage's time."""
+  calls = tmp_path / "calls"
+  path = _stand_in_python(tmp_path, (
+      'case "$*" in *--missing_ranges*) exit 0;; esac\n'
+      'echo "MPS=${CUDA_MPS_PIPE_DIRECTORY:-off} $*" >> "%s"\n'
+      'case "$*" in *run_sweep.py*) if [ -n "${CUDA_MPS_PIPE_DIRECTORY:-}" ]; then\n'
+      '  echo "sweep inputs:lift:small: 0 done, 0 skipped, 0 incomplete, 7 failed"\n'
+      'else echo "sweep inputs:lift:small: 0 done, 0 skipped, 7 incomplete, 0 failed"; fi;; esac'
+      % calls))
+  bin_dir = tmp_path / "bin"
+  (bin_dir / "nvidia-cuda-mps-control").write_text(
+      '#!/bin/sh\necho "mps-control $* $(cat 2>/dev/null | head -c 20)" >> "%s"\n' % calls)
+  (bin_dir / "nvidia-cuda-mps-control").chmod(0o755)
+  runs = tmp_path / "visit"
+  proc = _suite(tmp_path, runs, tmp_path / "out", "study", MPS="1", PATH=path,
+                STUDY="inputs:lift:small", STUDY_TIMEOUT="500", STUDY_RUN_S="450")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  sweeps = _sweep_calls(tmp_path)
+  assert len(sweeps) == 2, sweeps
+  assert sweeps[0].startswith("MPS=/tmp/mps_pipe ") and "--stop_after_s=450" in sweeps[0]
+  # The second run: MPS stopped first, no MPS pipe, the jobs' own stop and the timeout shortened
+  # by the seconds the first took (none here, beyond rounding).
+  assert sweeps[1].startswith("MPS=off ")
+  stop_s = int(sweeps[1].split("--stop_after_s=")[1].split()[0])
+  assert 445 <= stop_s <= 450, sweeps[1]
+  lines = calls.read_text().splitlines()
+  quit_at = lines.index(next(l for l in lines if l.startswith("mps-control") and "quit" in l))
+  assert lines.index(sweeps[1]) > quit_at
+  assert "jobs failed under MPS; MPS off" in proc.stdout
+  assert "run_sweep (no MPS) rc=0" in proc.stdout
+
+
+def test_a_study_under_mps_without_failures_runs_once(tmp_path):
+  calls = tmp_path / "calls"
+  path = _stand_in_python(tmp_path, (
+      'case "$*" in *--missing_ranges*) exit 0;; esac\necho "$*" >> "%s"\n'
+      'echo "sweep inputs:lift:small: 0 done, 0 skipped, 7 incomplete, 0 failed"' % calls))
+  bin_dir = tmp_path / "bin"
+  (bin_dir / "nvidia-cuda-mps-control").write_text("#!/bin/sh\ncat > /dev/null\n")
+  (bin_dir / "nvidia-cuda-mps-control").chmod(0o755)
+  proc = _suite(tmp_path, tmp_path / "visit", tmp_path / "out", "study", MPS="1", PATH=path,
+                STUDY="inputs:lift:small")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert len(_sweep_calls(tmp_path)) == 1 and "MPS off" not in proc.stdout
