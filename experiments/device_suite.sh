@@ -328,16 +328,18 @@ run_stage() {
       study_sweep "$study_timeout" "$study_run_s" "$RUNS/study.log"
       echo "run_sweep rc=$?"; tail -20 "$RUNS/study.log"
       # Under MPS a job that fails can take the MPS server, and every other job, with it
-      # (session 37). If any job failed and at least STUDY_MPS_RETRY_S s of the stage are left,
-      # MPS stops and the sweep goes on without it (the failed runs again, the others resume).
-      local left=$((study_timeout - (SECONDS - study_t0)))
+      # (session 37). If any job failed and at least STUDY_MPS_RETRY_S s are left of both the
+      # stage's timeout and the jobs' own stop, MPS stops and the sweep goes on without it (the
+      # failed runs again, the others resume).
+      local gone=$((SECONDS - study_t0))
+      local left=$((study_timeout - gone)) run_left=$((study_run_s - gone))
       if [ "${MPS:-0}" = 1 ] && [ "${STUDY_MPS_FALLBACK:-1}" = 1 ] && \
          grep -q -E "^sweep .* [1-9][0-9]* failed" "$RUNS/study.log" && \
-         [ "$left" -ge "${STUDY_MPS_RETRY_S:-120}" ]; then
+         [ "$left" -ge "${STUDY_MPS_RETRY_S:-120}" ] && [ "$run_left" -ge "${STUDY_MPS_RETRY_S:-120}" ]; then
         echo "study: jobs failed under MPS; MPS off, the sweep again for its last $left s"
         echo quit | nvidia-cuda-mps-control; MPS=0
         unset CUDA_MPS_PIPE_DIRECTORY CUDA_MPS_LOG_DIRECTORY
-        study_sweep "$left" "$((study_run_s - (study_timeout - left)))" "$RUNS/study_no_mps.log"
+        study_sweep "$left" "$run_left" "$RUNS/study_no_mps.log"
         echo "run_sweep (no MPS) rc=$?"; tail -20 "$RUNS/study_no_mps.log"
       fi
       python3 experiments/plot.py --root="$RUNS/sweeps" --sweep=${STUDY:-scheduling:lift} \

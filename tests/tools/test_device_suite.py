@@ -455,6 +455,12 @@ def test_a_study_whose_jobs_fail_under_mps_goes_on_without_it(tmp_path):
   assert lines.index(sweeps[1]) > quit_at
   assert "jobs failed under MPS; MPS off" in proc.stdout
   assert "run_sweep (no MPS) rc=0" in proc.stdout
+  # Too little of the jobs' own stop left (STUDY_RUN_S under STUDY_MPS_RETRY_S): no second run.
+  calls.write_text("")
+  proc = _suite(tmp_path, tmp_path / "visit2", tmp_path / "out2", "study", MPS="1", PATH=path,
+                STUDY="inputs:lift:small", STUDY_TIMEOUT="500", STUDY_RUN_S="100")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert len(_sweep_calls(tmp_path)) == 1 and "MPS off" not in proc.stdout
 
 
 def test_a_study_under_mps_without_failures_runs_once(tmp_path):
