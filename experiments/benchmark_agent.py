@@ -24,36 +24,26 @@ from repmatters import flag_checks
 from repmatters import output_paths
 from repmatters.agents import experiment
 from repmatters.agents import population
+from repmatters.agents import spec_flags
 from repmatters.agents import train as train_lib
 from repmatters import quiet_logs
 
-_TASK = flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
-_NUM_ENVS = flags.DEFINE_integer("num_envs", 256, "parallel envs per member")
+spec_flags.define(num_envs_help="parallel envs per member")  # as train_agent.py's
 _SEEDS = flags.DEFINE_list("num_seeds", ["1", "2", "4"], "population sizes to time")
 _CHUNKS = flags.DEFINE_integer("chunks", 3, "timed chunks per population size")
-_OVERRIDE = flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
-_EPISODE_LENGTH = flags.DEFINE_integer("episode_length", 0, "episode length (0: the env's)")
-_INPUTS = flags.DEFINE_string("inputs", "state", "state | pixels | <representation name> (as "
-                              "train_agent.py; pixel agents render their camera from the qpos)")
-_REP_DIR = flags.DEFINE_string("representation_dir", "", "directory of the frozen representation")
-_REP_SIZE = flags.DEFINE_integer("representation_size", 0,
-                                 "embedding size of the representation (0: its own)")
-_CAMERAS = flags.DEFINE_list("cameras", [], "camera names for pixel / representation inputs")
-_IMAGE_SIZE = flags.DEFINE_integer("image_size", 64, "camera image size")
-_PHYSICS = flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
-                             "MJX backend (auto: MuJoCo Warp on a GPU where warp-lang imports)")
 _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
 
 
-def measure(trainer, size: int, chunks: int) -> dict:
-  """Times `chunks` chunks of a population of `size` (size 1: the plain program)."""
+def measure(trainer, size: int, chunks: int, seed: int = 0) -> dict:
+  """Times `chunks` chunks of a population of `size` (size 1: the plain program) of seeds
+  seed .. seed + size - 1."""
   if chunks < 1:
     raise ValueError("--chunks must be >= 1, got %d" % chunks)
   if size == 1:   # the plain program, as train_agent runs one seed
-    program, keys = trainer, jax.random.PRNGKey(0)
+    program, keys = trainer, jax.random.PRNGKey(seed)
   else:
     program = population.make_population(trainer, size)
-    keys = jnp.stack([jax.random.PRNGKey(s) for s in range(size)])
+    keys = jnp.stack([jax.random.PRNGKey(seed + s) for s in range(size)])
   first = lambda x: int(jnp.ravel(x)[0])
   t0 = time.perf_counter()
   state = program.init(keys)
@@ -94,18 +84,14 @@ def main(_):
     raise app.UsageError("--num_seeds values must be >= 1, got %s" % sizes)
   flag_checks.at_least_one(_CHUNKS)
   output_paths.make_folder_for(_JSON.value)
-  spec = experiment.Spec(task=_TASK.value, inputs=_INPUTS.value, num_envs=_NUM_ENVS.value,
-                         representation_dir=_REP_DIR.value,
-                         representation_size=_REP_SIZE.value, cameras=list(_CAMERAS.value),
-                         image_size=_IMAGE_SIZE.value, episode_length=_EPISODE_LENGTH.value,
-                         overrides=list(_OVERRIDE.value), physics=_PHYSICS.value)
+  spec = spec_flags.spec_from_flags()
   print("%9s %14s %18s %12s %18s %10s %8s %8s" % ("num_seeds", "env-steps/s", "per member",
                                                   "updates/s", "per member", "compile s", "GiB",
                                                   "physics"))
   config, env, inputs = experiment.build(spec)
   trainer = train_lib.make_train(config, env, inputs)
   for size in sizes:
-    r = measure(trainer, size, _CHUNKS.value)
+    r = measure(trainer, size, _CHUNKS.value, spec.seed)
     r.update(task=spec.task, inputs=spec.inputs, cameras=list(spec.cameras),
              image_size=spec.image_size, overrides=list(spec.overrides),
              physics=getattr(trainer.env, "impl", None),

@@ -24,33 +24,18 @@ import logging
 
 from absl import app, flags
 
-from repmatters.agents import experiment
 from repmatters.agents import runner
 from repmatters.agents import sharding
+from repmatters.agents import spec_flags
 from repmatters import quiet_logs
 from repmatters import stop_signals
 
 FLAGS = flags.FLAGS
-flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass")
-flags.DEFINE_string("inputs", "state", "state | pixels | <representation name>")
-flags.DEFINE_string("representation_dir", "", "directory of the frozen representation")
-flags.DEFINE_integer("representation_size", 0, "embedding size of the representation (0: its own)")
-flags.DEFINE_string("aux_tasks", "handcrafted",
-                    "handcrafted | none (sparse main task only) | <representation name>")
-flags.DEFINE_enum("scheduler", "sacq_improved", ["uniform", "sacq", "sacq_improved"],
-                  "intention scheduler")
-flags.DEFINE_integer("num_envs", 256, "parallel envs")
+spec_flags.define()  # --task, --inputs, ... --physics: the run's experiment.Spec
 flags.DEFINE_integer("total_env_steps", 10_000_000, "env steps over all envs")
 flags.DEFINE_string("workdir", "runs/{task}_{inputs}_{scheduler}_seed{seed}",
                     "output and checkpoint directory ({task}, {inputs}, {scheduler}, {seed} are "
                     "filled in); re-running on the same workdir resumes")
-flags.DEFINE_integer("seed", 0, "random seed")
-flags.DEFINE_list("cameras", [], "camera names for pixel / representation inputs")
-flags.DEFINE_integer("image_size", 64, "camera image size")
-flags.DEFINE_integer("episode_length", 0, "episode length (0: the env's default)")
-flags.DEFINE_multi_string("override", [], "Config field overrides, name=value")
-flags.DEFINE_multi_string("env_override", [], "sim config overrides, name=value (e.g. "
-                          "impratio=1: repmatters.sim.env.default_config)")
 flags.DEFINE_float("checkpoint_every_s", 300.0, "seconds between checkpoints")
 flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many seconds from launch "
                    "(build and compile included; 0: never); "
@@ -66,25 +51,12 @@ flags.DEFINE_float("stop_at_success", 0.0, "stop (saved) once an in-training eva
 flags.DEFINE_bool("save_replay", True, "checkpoint the replay contents (else refill on resume)")
 flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
-flags.DEFINE_enum("physics", "auto", ["auto", "jax", "warp"],
-                  "MJX backend: auto is MuJoCo Warp on a GPU where warp-lang imports, else JAX")
 flags.DEFINE_string("warm_start", "", "start a new workdir from this warm start (.npz of "
                     "experiments/export_warm_start.py: params, duals, normaliser, scheduler "
                     "tables, counters); ignored when the workdir has a checkpoint")
 flags.DEFINE_integer("num_seeds", 1, "train seeds --seed .. --seed+N-1 together as one "
                      "program on one device, their envs stepped as one batch (--workdir must "
                      "contain {seed}: one workdir per seed)")
-
-
-def spec_from_flags() -> experiment.Spec:
-  return experiment.Spec(
-      task=FLAGS.task, inputs=FLAGS.inputs, scheduler=FLAGS.scheduler,
-      aux_tasks=FLAGS.aux_tasks, num_envs=FLAGS.num_envs, seed=FLAGS.seed,
-      representation_dir=FLAGS.representation_dir,
-      representation_size=FLAGS.representation_size, cameras=list(FLAGS.cameras),
-      image_size=FLAGS.image_size, episode_length=FLAGS.episode_length,
-      overrides=list(FLAGS.override), physics=FLAGS.physics,
-      env_overrides=list(FLAGS.env_override))
 
 
 def workdir_from_flags(seed_offset: int = 0) -> str:
@@ -117,7 +89,7 @@ def main(argv):
   logging.getLogger().setLevel(logging.INFO)
   sharding.maybe_initialize_distributed()
   summary = runner.run_training(
-      spec_from_flags(), workdirs_from_flags(), FLAGS.total_env_steps,
+      spec_flags.spec_from_flags(), workdirs_from_flags(), FLAGS.total_env_steps,
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
       save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices,

@@ -28,13 +28,14 @@ def test_a_workdir_template_with_an_unknown_field_is_a_usage_error(tmp_path):
 SPEC_CHECK = """
 import sys
 from absl import flags
+from repmatters.agents import spec_flags
 from tests.experiments._load import load
-train_agent, run_sweep = load("train_agent"), load("run_sweep")
+train_agent, run_sweep = load("train_agent"), load("run_sweep")  # train_agent defines the flags
 argv = sys.argv[1:]
 for given in (argv, []):
   flags.FLAGS.unparse_flags()
   flags.FLAGS(["train_agent"] + given + ["--seed=3"])
-  ours, sweeps = train_agent.spec_from_flags().to_dict(), run_sweep.launch_spec(given, 3).to_dict()
+  ours, sweeps = spec_flags.spec_from_flags().to_dict(), run_sweep.launch_spec(given, 3).to_dict()
   assert ours == sweeps, {k: (ours[k], sweeps[k]) for k in ours if ours[k] != sweeps[k]}
 print("same")
 """
