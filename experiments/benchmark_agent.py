@@ -2,6 +2,13 @@
 
   python experiments/benchmark_agent.py --task=lift --num_seeds=1,2,4,8 --chunks=3
   python experiments/benchmark_agent.py --task=lift --inputs=pixels --num_seeds=1
+  python experiments/benchmark_agent.py --task=lift --num_seeds=1 --acting_shapes=256x16,1024x4
+
+With --acting_shapes, each NxU (N envs per member acting U steps per iteration, the same
+N x U env steps and updates per iteration at 256x16 and 1024x4) is built and timed at every
+population size in turn, in place of --num_envs and the config's unroll_length: one run's
+acting is bound by kernel latency, so a wider, shorter unroll can buy env-steps/s at the same
+replay ratio.
 
 For each population size P (train_agent --num_seeds=P: P seeds in one program, their envs
 stepped as one batch) the training program is compiled, run for warm-up chunks (until the
@@ -12,6 +19,7 @@ checkpoints, no logging: the figures are the program's own.
 
 import repmatters  # noqa: F401  (sets XLA_FLAGS before jax is imported)
 
+import dataclasses
 import json
 import time
 
@@ -32,6 +40,22 @@ spec_flags.define(num_envs_help="parallel envs per member")  # as train_agent.py
 _SEEDS = flags.DEFINE_list("num_seeds", ["1", "2", "4"], "population sizes to time")
 _CHUNKS = flags.DEFINE_integer("chunks", 3, "timed chunks per population size")
 _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line to this file")
+_SHAPES = flags.DEFINE_list("acting_shapes", [], "NxU pairs (envs per member x unroll_length), "
+                            "each timed in turn in place of --num_envs and the config's "
+                            "unroll_length; empty: those")
+
+
+def parse_acting_shapes(values) -> list:
+  """['1024x4', ...] -> [(1024, 4), ...]; ValueError naming a value that is not NxU, N, U >= 1."""
+  shapes = []
+  for value in values:
+    parts = value.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts) or min(
+        int(p) for p in parts) < 1:
+      raise ValueError("--acting_shapes value %r is not NxU with N, U >= 1 (e.g. 1024x4)"
+                       % value)
+    shapes.append((int(parts[0]), int(parts[1])))
+  return shapes
 
 
 def measure(trainer, size: int, chunks: int, seed: int = 0) -> dict:
@@ -85,26 +109,35 @@ def main(_):
   flag_checks.at_least_one(_CHUNKS)
   output_paths.make_folder_for(_JSON.value)
   spec = spec_flags.spec_from_flags()
-  print("%9s %14s %18s %12s %18s %10s %8s %8s" % ("num_seeds", "env-steps/s", "per member",
-                                                  "updates/s", "per member", "compile s", "GiB",
-                                                  "physics"))
-  config, env, inputs = experiment.build(spec)
-  trainer = train_lib.make_train(config, env, inputs)
-  for size in sizes:
-    r = measure(trainer, size, _CHUNKS.value, spec.seed)
-    r.update(task=spec.task, inputs=spec.inputs, cameras=list(spec.cameras),
-             image_size=spec.image_size, overrides=list(spec.overrides),
-             physics=getattr(trainer.env, "impl", None),
-             steps_per_chunk=trainer.steps_per_chunk)
-    mem = r["peak_gpu_memory_gib"]
-    print("%9d %14.0f %18.0f %12.1f %18.1f %10.1f %8s %8s" % (
-        size, r["env_steps_per_s"], r["env_steps_per_s_per_member"], r["updates_per_s"],
-        r["updates_per_s_per_member"], r["compile_s"], "-" if mem is None else "%.1f" % mem,
-        r["physics"] or "-"))
-    if _JSON.value:
-      with open(_JSON.value, "a") as f:
-        f.write(json.dumps(r) + "\n")
-
+  try:
+    shapes = parse_acting_shapes(_SHAPES.value)
+  except ValueError as e:
+    raise app.UsageError(str(e))
+  specs = [spec] if not shapes else [
+      dataclasses.replace(spec, num_envs=n, overrides=list(spec.overrides) + [
+          "unroll_length=%d" % u]) for n, u in shapes]
+  print("%9s %9s %14s %18s %12s %18s %10s %8s %8s" % (
+      "num_seeds", "envs x U", "env-steps/s", "per member", "updates/s", "per member",
+      "compile s", "GiB", "physics"))
+  for spec in specs:
+    config, env, inputs = experiment.build(spec)
+    trainer = train_lib.make_train(config, env, inputs)
+    shape = "%dx%d" % (config.num_envs, config.unroll_length)
+    for size in sizes:
+      r = measure(trainer, size, _CHUNKS.value, spec.seed)
+      r.update(task=spec.task, inputs=spec.inputs, cameras=list(spec.cameras),
+               image_size=spec.image_size, overrides=list(spec.overrides),
+               unroll_length=config.unroll_length,
+               physics=getattr(trainer.env, "impl", None),
+               steps_per_chunk=trainer.steps_per_chunk)
+      mem = r["peak_gpu_memory_gib"]
+      print("%9d %9s %14.0f %18.0f %12.1f %18.1f %10.1f %8s %8s" % (
+          size, shape, r["env_steps_per_s"], r["env_steps_per_s_per_member"],
+          r["updates_per_s"], r["updates_per_s_per_member"], r["compile_s"],
+          "-" if mem is None else "%.1f" % mem, r["physics"] or "-"))
+      if _JSON.value:
+        with open(_JSON.value, "a") as f:
+          f.write(json.dumps(r) + "\n")
 
 if __name__ == "__main__":
   app.run(main)

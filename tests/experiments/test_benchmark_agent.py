@@ -65,3 +65,29 @@ def test_benchmark_times_a_pixel_agent(tmp_path):
     (row,) = [json.loads(line) for line in f]
   assert row["inputs"] == "pixels" and row["image_size"] == 8
   assert row["updates_per_s"] > 0 and row["env_steps_per_s"] > 0
+
+
+def test_benchmark_times_each_acting_shape(tmp_path):
+  """--acting_shapes=NxU builds and times N envs acting U steps per iteration, in turn."""
+  out_json = str(tmp_path / "bench.jsonl")
+  flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
+  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1",
+                         "--chunks=1", "--acting_shapes=8x8,16x4", "--json_out=" + out_json]
+                        + flags, cwd=ROOT, env=dict(os.environ, JAX_PLATFORMS="cpu"),
+                        capture_output=True, text=True, timeout=400)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+  with open(out_json) as f:
+    rows = [json.loads(line) for line in f]
+  assert [(r["num_envs_per_member"], r["unroll_length"]) for r in rows] == [(8, 8), (16, 4)]
+  # Both shapes step 64 env steps per iteration, so their chunks are the same size.
+  assert [r["steps_per_chunk"] for r in rows] == [4 * 64, 4 * 64]
+  assert all(r["updates_per_s"] > 0 for r in rows)
+  assert "16x4" in proc.stdout
+
+
+def test_benchmark_refuses_a_bad_acting_shape():
+  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1",
+                         "--task=point_mass", "--acting_shapes=1024:4"], cwd=ROOT,
+                        capture_output=True, text=True, timeout=200,
+                        env=dict(os.environ, JAX_PLATFORMS="cpu"))
+  assert proc.returncode != 0 and "is not NxU" in proc.stderr
