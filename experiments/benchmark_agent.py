@@ -4,11 +4,11 @@
   python experiments/benchmark_agent.py --task=lift --inputs=pixels --num_seeds=1
   python experiments/benchmark_agent.py --task=lift --num_seeds=1 --acting_shapes=256x16,1024x4
 
-With --acting_shapes, each NxU (N envs per member acting U steps per iteration, the same
-N x U env steps and updates per iteration at 256x16 and 1024x4) is built and timed at every
-population size in turn, in place of --num_envs and the config's unroll_length: one run's
-acting is bound by kernel latency, so a wider, shorter unroll can buy env-steps/s at the same
-replay ratio.
+With --acting_shapes, each NxU (N envs per member acting U steps per iteration) is built and
+timed at every population size in turn, in place of --num_envs and the config's unroll_length.
+256x16 and 1024x4 both make 4,096 env steps and the same learner updates per iteration; where
+one run's acting is bound by kernel latency (as session 9's H100 rows suggest), the wider,
+shorter unroll buys env-steps/s at the same replay ratio.
 
 For each population size P (train_agent --num_seeds=P: P seeds in one program, their envs
 stepped as one batch) the training program is compiled, run for warm-up chunks (until the
