@@ -7,17 +7,28 @@ import sys
 
 from tests.agents.test_end_to_end import ROOT, TINY
 
+# TINY's training flags less the ones the benchmark does not take.
+BENCH_FLAGS = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
+
+
+def _bench(args, timeout=400):
+  return subprocess.run([sys.executable, "experiments/benchmark_agent.py"] + args, cwd=ROOT,
+                        env=dict(os.environ, JAX_PLATFORMS="cpu"), capture_output=True,
+                        text=True, timeout=timeout)
+
+
+def _bench_rows(out_json, args):
+  """Runs the benchmark on BENCH_FLAGS + args (so args' overrides win), asserts it succeeded;
+  (its JSON rows, proc)."""
+  proc = _bench(["--json_out=" + out_json] + BENCH_FLAGS + args)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+  with open(out_json) as f:
+    return [json.loads(line) for line in f], proc
+
 
 def test_benchmark_times_each_population_size(tmp_path):
   out_json = str(tmp_path / "new" / "bench.jsonl")  # a folder made up front
-  flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
-  env = dict(os.environ, JAX_PLATFORMS="cpu")
-  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1,2",
-                         "--chunks=1", "--json_out=" + out_json] + flags, cwd=ROOT, env=env,
-                        capture_output=True, text=True, timeout=400)
-  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
-  with open(out_json) as f:
-    rows = [json.loads(line) for line in f]
+  rows, proc = _bench_rows(out_json, ["--num_seeds=1,2", "--chunks=1"])
   assert [r["num_seeds"] for r in rows] == [1, 2]
   for r in rows:
     # The learner ran in the timed chunk (after the replay warm-up), and the totals are the
@@ -29,55 +40,31 @@ def test_benchmark_times_each_population_size(tmp_path):
 
 
 def test_benchmark_refuses_bad_sizes():
-  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=0",
-                         "--task=point_mass"], cwd=ROOT, capture_output=True, text=True,
-                        timeout=200, env=dict(os.environ, JAX_PLATFORMS="cpu"))
+  proc = _bench(["--num_seeds=0", "--task=point_mass"], timeout=200)
   assert proc.returncode != 0 and "must be >= 1" in proc.stderr
 
 
 def test_benchmark_acting_only_program_ends_its_warm_up(tmp_path):
   """updates_per_iteration=0 (acting alone) warms up as the full program does, not 50 chunks."""
-  out_json = str(tmp_path / "bench.jsonl")
-  flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
-  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1",
-                         "--chunks=1", "--json_out=" + out_json] + flags
-                        + ["--override=updates_per_iteration=0"], cwd=ROOT,
-                        env=dict(os.environ, JAX_PLATFORMS="cpu"), capture_output=True,
-                        text=True, timeout=400)
-  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
-  with open(out_json) as f:
-    (row,) = [json.loads(line) for line in f]
+  (row,), _ = _bench_rows(str(tmp_path / "bench.jsonl"), [
+      "--num_seeds=1", "--chunks=1", "--override=updates_per_iteration=0"])
   assert row["updates_per_s"] == 0 and row["env_steps_per_s"] > 0
   assert 1 <= row["warmup_chunks"] < 50
 
 
 def test_benchmark_times_a_pixel_agent(tmp_path):
   """--inputs / --image_size reach the spec: the pixel program is the one timed."""
-  out_json = str(tmp_path / "bench.jsonl")
-  flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
-  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1",
-                         "--chunks=1", "--inputs=pixels", "--image_size=8",
-                         "--override=conv_channels=4:4:4", "--json_out=" + out_json] + flags,
-                        cwd=ROOT, env=dict(os.environ, JAX_PLATFORMS="cpu"),
-                        capture_output=True, text=True, timeout=400)
-  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
-  with open(out_json) as f:
-    (row,) = [json.loads(line) for line in f]
+  (row,), _ = _bench_rows(str(tmp_path / "bench.jsonl"), [
+      "--num_seeds=1", "--chunks=1", "--inputs=pixels", "--image_size=8",
+      "--override=conv_channels=4:4:4"])
   assert row["inputs"] == "pixels" and row["image_size"] == 8
   assert row["updates_per_s"] > 0 and row["env_steps_per_s"] > 0
 
 
 def test_benchmark_times_each_acting_shape(tmp_path):
   """--acting_shapes=NxU builds and times N envs acting U steps per iteration, in turn."""
-  out_json = str(tmp_path / "bench.jsonl")
-  flags = [f for f in TINY if not f.startswith(("--scheduler", "--progress"))]
-  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1",
-                         "--chunks=1", "--acting_shapes=8x8,16x4", "--json_out=" + out_json]
-                        + flags, cwd=ROOT, env=dict(os.environ, JAX_PLATFORMS="cpu"),
-                        capture_output=True, text=True, timeout=400)
-  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
-  with open(out_json) as f:
-    rows = [json.loads(line) for line in f]
+  rows, proc = _bench_rows(str(tmp_path / "bench.jsonl"), [
+      "--num_seeds=1", "--chunks=1", "--acting_shapes=8x8,16x4"])
   assert [(r["num_envs_per_member"], r["unroll_length"]) for r in rows] == [(8, 8), (16, 4)]
   # Both shapes step 64 env steps per iteration, so their chunks are the same size.
   assert [r["steps_per_chunk"] for r in rows] == [4 * 64, 4 * 64]
@@ -86,8 +73,5 @@ def test_benchmark_times_each_acting_shape(tmp_path):
 
 
 def test_benchmark_refuses_a_bad_acting_shape():
-  proc = subprocess.run([sys.executable, "experiments/benchmark_agent.py", "--num_seeds=1",
-                         "--task=point_mass", "--acting_shapes=1024:4"], cwd=ROOT,
-                        capture_output=True, text=True, timeout=200,
-                        env=dict(os.environ, JAX_PLATFORMS="cpu"))
+  proc = _bench(["--num_seeds=1", "--task=point_mass", "--acting_shapes=1024:4"], timeout=200)
   assert proc.returncode != 0 and "is not NxU" in proc.stderr
