@@ -2,9 +2,9 @@
 # Repack the staged warp-lang wheel (../shared/device/stage.sh --warp: .device-w0..3) into a
 # bundle in parts for the GPU machine: the installed tree (warp/, warp_lang-*.dist-info) without
 # warp-clang.so (the CPU JIT; warp runs without it, CUDA kernels go through NVRTC in warp.so),
-# examples and tests, as tar.xz (~79 MB instead of the wheel's 149 MB) in parts (default two, 30 +
-# 49 MB), so one device call can carry .device/ (the other wheels, ~18 MB) plus part 0, the next
-# part 1 (and so on).
+# examples and tests, as tar.xz (~79 MB instead of the wheel's 149 MB) in parts (default four, 20 +
+# 20 + 20 + 19 MB; sessions 25 to 39: two, 30 + 49 MB), each carried beside the tree in a call of
+# its own (.device/, ~18 MB, in the call before).
 # Run from the project root on this machine (xz -9e takes ~4 min on 2 cores).
 # Writes .device-wK/partK and .device/warp_bundle (part count, md5 of the bundle).
 set -euo pipefail
@@ -34,7 +34,9 @@ rm -rf .device-w0 .device-w1 .device-w2 .device-w3
 # session 37 (a tree of 33 MB with the carried study runs of docs/studies) four parts of 20 MB,
 # PART_BYTES="20000000 20000000 20000000", each beside the tree alone (.device/ has a call of its
 # own), leave room for a tree of about 44 MiB.
-sizes=${PART_BYTES:-${PART0_BYTES:-30000000}}
+# Default since session 40: the four-part split (a stage on a new machine gave two parts that no
+# longer fit beside the 33 MB tree).
+sizes=${PART_BYTES:-${PART0_BYTES:-20000000 20000000 20000000}}
 offset=0; k=0
 for n in $sizes; do
   [ $(( offset + n )) -lt "$size" ] || break
