@@ -25,17 +25,13 @@ else
 fi
 size=$(stat -c %s "$tmp/bundle.tar.xz")
 rm -rf .device-w0 .device-w1 .device-w2 .device-w3
-# Part 0 travels beside .device/ (about 18 MB) and the tree, the others beside the tree only
-# (.device/ stays on the warm machine), so part 0 is the smaller. PART_BYTES: the sizes of every
-# part but the last (default "$PART0_BYTES", 30 MB since session 25, when the tree reached 14.3
-# MiB: 30 + 49 MB leave both calls room for a tree of about 17 MiB; an even split of 39.6 MB each
-# put call 1 over 64 MiB once the tree reached 9.5 MB). Three parts, e.g. PART_BYTES="20000000
-# 30000000" (20 + 30 + 29 MB), leave room for a tree of about 25 MiB at one more call. Since
-# session 37 (a tree of 33 MB with the carried study runs of docs/studies) four parts of 20 MB,
-# PART_BYTES="20000000 20000000 20000000", each beside the tree alone (.device/ has a call of its
-# own), leave room for a tree of about 44 MiB.
-# Default since session 40: the four-part split (a stage on a new machine gave two parts that no
-# longer fit beside the 33 MB tree).
+# PART_BYTES: the sizes of every part but the last (PART0_BYTES: part 0's alone, two parts).
+# Default: four parts, 20 + 20 + 20 + 19 MB, each carried beside the tree alone (.device/, about
+# 18 MB, has a call of its own), room for a tree of about 44 MiB; sessions 37-39 set it by hand
+# once the carried study runs of docs/studies made the tree 33 MB, and since session 40 it is the
+# default (a stage on a new machine gave two parts, 29 + 47 MB, by the old default). Before:
+# sessions 25-36, two parts, 30 + 49 MB, part 0 beside .device/ and the tree (room for a tree of
+# about 17 MiB); an even split of 39.6 MB each put call 1 over 64 MiB once the tree reached 9.5 MB.
 sizes=${PART_BYTES:-${PART0_BYTES:-20000000 20000000 20000000}}
 offset=0; k=0
 for n in $sizes; do
