@@ -21,7 +21,8 @@
 #   pack                  $RUNS' CSVs, JSONs, logs, newest figures and the agent workdirs' warm
 #                         starts ($RUNS/warm_starts/agent_<task>.npz, for WARM_START_DIR) into $OUT/runs.tar.gz,
 #                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts;
-#                         8 files return), and the compile caches into $OUT/cache.tar.gz (if < 15 MB).
+#                         8 files return), and the compile caches into $OUT/cache.tar.gz
+#                         (in 15 MB parts when bigger).
 # Compiled programs persist in $RUNS/cache: JAX's compilation cache (programs that took over
 # $CACHE_MIN_COMPILE_S s to compile) and MuJoCo Warp's kernel cache, so that a later visit that
 # carries them back skips the compiles (minutes on a fresh machine: session 5, H100, the lift
@@ -86,6 +87,19 @@ study_sweep() {
 # each workdir's newest figure, as $OUT/runs.tar.gz. Written beside it and then renamed, so a pack
 # cut off mid-tar leaves the last whole tarball in place. (tar's nonzero exit for a log that grew
 # while it read, as logs do in a timed pack mid-run, still gives a usable tarball: it is renamed.)
+# The device tool returns files of at most 16 MiB: $OUT/$1, if bigger than $PACK_PART_BYTES
+# (15 MB), travels as $1.part* (`cat $1.part* > $1`); an earlier pack's parts never stay stale.
+return_in_parts() {
+  local name=$1
+  if [ "$(stat -c %s "$OUT/$name")" -gt "${PACK_PART_BYTES:-15000000}" ]; then
+    rm -rf "$OUT/.parts" && mkdir "$OUT/.parts" \
+      && split -b "${PACK_PART_BYTES:-15000000}" "$OUT/$name" "$OUT/.parts/$name.part" \
+      && rm -f "$OUT/$name".part* && mv "$OUT"/.parts/* "$OUT"/ \
+      && rm -rf "$OUT/.parts" "$OUT/$name"
+  else
+    rm -f "$OUT/$name".part*
+  fi
+}
 pack_runs_tarball() {
   local list
   list=$(mktemp /tmp/pack.list.XXXXXX)
@@ -102,16 +116,8 @@ pack_runs_tarball() {
    tar czf "$OUT/runs.tar.gz.partial" -T "$list"
    mv "$OUT/runs.tar.gz.partial" "$OUT/runs.tar.gz")
   rm -f "$list"
-  # The device tool returns files of at most 16 MiB: a bigger tarball travels in 15 MB parts
-  # (`cat runs.tar.gz.part* > runs.tar.gz`; session 37's seven study runs packed 26.5 MB).
-  if [ "$(stat -c %s "$OUT/runs.tar.gz")" -gt "${PACK_PART_BYTES:-15000000}" ]; then
-    rm -rf "$OUT/.runs_parts" && mkdir "$OUT/.runs_parts" \
-      && split -b "${PACK_PART_BYTES:-15000000}" "$OUT/runs.tar.gz" "$OUT/.runs_parts/runs.tar.gz.part" \
-      && rm -f "$OUT"/runs.tar.gz.part* && mv "$OUT"/.runs_parts/* "$OUT"/ \
-      && rm -rf "$OUT/.runs_parts" "$OUT/runs.tar.gz"
-  else
-    rm -f "$OUT"/runs.tar.gz.part*
-  fi
+  # (session 37's seven study runs packed 26.5 MB)
+  return_in_parts runs.tar.gz
 }
 run_stage() {
   local stage=$1 pids
@@ -350,16 +356,19 @@ run_stage() {
       # restored under $RUNS to resume.
       local parts found=0
       for parts in ${CKPT_PARTS_DIR:-runs/carry}; do
-        local ckpts=0; compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && ckpts=1
-        if [ $ckpts = 0 ] && [ ! -f "$parts/cache.tar.gz" ]; then
-          echo "no $parts/ckpts.tar.gz.part* or $parts/cache.tar.gz to restore" >&2; continue
+        local ckpts=0 cache=0; compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && ckpts=1
+        compgen -G "$parts/cache.tar.gz*" > /dev/null && cache=1
+        if [ $ckpts = 0 ] && [ $cache = 0 ]; then
+          echo "no $parts/ckpts.tar.gz.part* or $parts/cache.tar.gz(.part*) to restore" >&2; continue
         fi
         found=1
         if [ $ckpts = 1 ]; then
           cat "$parts"/ckpts.tar.gz.part* | tar xz -C "$RUNS" && echo "restored from $parts:" && ls "$RUNS"
         fi
-        if [ -f "$parts/cache.tar.gz" ]; then
-          tar xzf "$parts/cache.tar.gz" -C "$RUNS" && echo "compile caches restored:" \
+        if [ $cache = 1 ]; then   # the parts a pack split it into, else one cache.tar.gz
+          local cache_files=("$parts/cache.tar.gz")
+          compgen -G "$parts/cache.tar.gz.part*" > /dev/null && cache_files=("$parts"/cache.tar.gz.part*)
+          cat "${cache_files[@]}" | tar xz -C "$RUNS" && echo "compile caches restored:" \
             && du -sh "$RUNS"/cache/* 2>/dev/null
         fi
       done
@@ -420,11 +429,12 @@ run_stage() {
          [ -s /tmp/ckpt.list ] && rm -f "$OUT"/ckpts.tar.gz.part* \
            && tar czf - -T /tmp/ckpt.list | split -b 15000000 - "$OUT/ckpts.tar.gz.part"
        fi
-       # Compile caches (Warp's generated sources stay behind: its binaries and metadata suffice).
+       # Compile caches (Warp's generated sources stay behind: its binaries and metadata
+       # suffice), in parts when big (session 41, H200: stack and push, 22.4 MB packed).
        if [ "${PACK_CACHE:-1}" = 1 ] && [ -d cache ]; then
-         tar czf /tmp/cache.tar.gz --exclude="*.cu" --exclude="*.cpp" cache
-         if [ "$(stat -c %s /tmp/cache.tar.gz)" -lt 15000000 ]; then mv /tmp/cache.tar.gz "$OUT/"
-         else echo "compile caches: $(du -sh cache | cut -f1), $(stat -c %s /tmp/cache.tar.gz) bytes packed: not returned"; fi
+         tar czf /tmp/cache.tar.gz --exclude="*.cu" --exclude="*.cpp" cache \
+           && mv /tmp/cache.tar.gz "$OUT/" && return_in_parts cache.tar.gz \
+           && echo "compile caches: $(du -sh cache | cut -f1), returned as $(cd "$OUT" && ls cache.tar.gz* | tr '\n' ' ')"
        fi)
       ls -la "$OUT" ;;
     *) echo "unknown stage $stage" >&2; return 2 ;;

@@ -57,10 +57,46 @@ def test_caches_and_checkpoints_round_trip(tmp_path):
   assert not (runs2 / "agent_lift/checkpoints/2048").exists()  # only the newest travels
 
 
+def test_a_big_compile_cache_travels_in_parts(tmp_path):
+  """A cache over PACK_PART_BYTES returns split (session 41: 22.4 MB packed, over the 16 MiB a
+  returned file may have) and unpacks from the parts; a later small pack leaves no stale part."""
+  runs = tmp_path / "visit1"
+  blob = os.urandom(40_000)  # incompressible, so the packed cache is bigger than one part
+  (runs / "cache/warp/wp_ccd_9f9f").mkdir(parents=True)
+  (runs / "cache/warp/wp_ccd_9f9f/ccd.sm90.cubin").write_bytes(blob)
+  (runs / "cache/jax").mkdir(parents=True)
+  (runs / "cache/jax/jit_chunk-77").write_text("executable")
+  out = tmp_path / "out1"
+  proc = _suite(tmp_path, runs, out, "pack", PACK_PART_BYTES="16000", PACK_CHECKPOINTS="0")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  parts = sorted(p.name for p in out.iterdir() if p.name.startswith("cache.tar.gz.part"))
+  assert len(parts) >= 3 and not (out / "cache.tar.gz").exists()
+  assert all((out / p).stat().st_size <= 16000 for p in parts)
+  assert "returned as cache.tar.gz.part" in proc.stdout
+
+  carry = tmp_path / "runs" / "carry"
+  carry.mkdir(parents=True)
+  for name in parts:
+    (carry / name).write_bytes((out / name).read_bytes())
+  runs2 = tmp_path / "visit2"
+  proc = _suite(tmp_path, runs2, tmp_path / "out2", "unpack")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert (runs2 / "cache/warp/wp_ccd_9f9f/ccd.sm90.cubin").read_bytes() == blob
+  assert (runs2 / "cache/jax/jit_chunk-77").read_text() == "executable"
+
+  # The same $OUT, packed again once the cache is small: one file, no stale part.
+  (runs / "cache/warp/wp_ccd_9f9f/ccd.sm90.cubin").write_text("small")
+  proc = _suite(tmp_path, runs, out, "pack", PACK_PART_BYTES="16000", PACK_CHECKPOINTS="0")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert (out / "cache.tar.gz").exists()
+  assert not [p for p in out.iterdir() if p.name.startswith("cache.tar.gz.part")]
+
+
 def test_unpack_without_anything_to_restore_fails(tmp_path):
   (tmp_path / "runs" / "carry").mkdir(parents=True)
   proc = _suite(tmp_path, tmp_path / "visit", tmp_path / "out", "unpack")
-  assert "no runs/carry/ckpts.tar.gz.part* or runs/carry/cache.tar.gz to restore" in proc.stderr
+  assert ("no runs/carry/ckpts.tar.gz.part* or runs/carry/cache.tar.gz(.part*) to restore"
+          in proc.stderr)
 
 
 def test_rep_model_items_carry_their_own_flags_and_workdirs(tmp_path):
