@@ -381,12 +381,17 @@ run_stage() {
       # Warm starts (a few MB each, small enough for git) of every agent workdir's newest
       # checkpoint, on the CPU so as not to take GPU memory from runs still going.
       if [ "${PACK_WARM_STARTS:-1}" = 1 ] && [ -f experiments/export_warm_start.py ]; then
+        # All at once (CPU cores): one after another, session 41's two (stack, push) took the
+        # last 40 s of a call, and its final pack was cut off before the second.
+        pids=()
         for c in "$RUNS"/agent_*/checkpoints; do
           [ -d "$c" ] || continue
           w=$(basename "$(dirname "$c")")
-          JAX_PLATFORMS=cpu timeout 120 python3 experiments/export_warm_start.py \
-            --workdir="$RUNS/$w" --out="$RUNS/warm_starts/$w.npz" 2>&1 | tail -1
+          ( JAX_PLATFORMS=cpu timeout 120 python3 experiments/export_warm_start.py \
+              --workdir="$RUNS/$w" --out="$RUNS/warm_starts/$w.npz" 2>&1 | tail -1 ) &
+          pids+=($!)
         done
+        wait_all "${pids[@]}"
         # Study runs: <workdir>/warm_start.npz, for experiments/collect_sweep.py and a later
         # visit's run_sweep --carried_root (STUDY_CARRIED); several at once (CPU cores).
         pids=()

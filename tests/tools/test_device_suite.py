@@ -454,6 +454,33 @@ def test_pack_returns_each_study_runs_warm_start(tmp_path):
     assert name in names, names
 
 
+def test_pack_exports_the_agents_warm_starts_at_once(tmp_path):
+  """Each agent workdir's warm start is exported at the same time as the others' (session 41:
+  one after another, two took the call's last 40 s and the final pack was cut off)."""
+  marks = tmp_path / "marks"
+  marks.mkdir()
+  # The stand-in exporter marks its start, then waits (up to 10 s) for the other's mark.
+  path = _stand_in_python(tmp_path, (
+      'for a in "$@"; do case $a in --out=*) o=${a#--out=};; esac; done\n'
+      'touch "%s/$(basename "$o")"; n=0\n'
+      'while [ "$(ls "%s" | wc -l)" -lt 2 ] && [ $n -lt 100 ]; do sleep 0.1; n=$((n+1)); done\n'
+      'mkdir -p "$(dirname "$o")"; [ $n -lt 100 ] && echo together > "$o" || echo alone > "$o"'
+      % (marks, marks)))
+  runs = tmp_path / "visit"
+  for task in ("stack", "push"):
+    (runs / ("agent_%s/checkpoints/4096" % task)).mkdir(parents=True)
+  (tmp_path / "experiments").mkdir()
+  (tmp_path / "experiments/export_warm_start.py").write_text("")
+  out = tmp_path / "out"
+  proc = _suite(tmp_path, runs, out, "pack", PACK_CHECKPOINTS="0", PACK_CACHE="0", PATH=path)
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  for task in ("stack", "push"):
+    assert (runs / ("warm_starts/agent_%s.npz" % task)).read_text().strip() == "together"
+  with tarfile.open(out / "runs.tar.gz") as tar:
+    names = set(tar.getnames())
+  assert {"warm_starts/agent_stack.npz", "warm_starts/agent_push.npz"} <= names, names
+
+
 def _sweep_calls(tmp_path):
   return [line for line in (tmp_path / "calls").read_text().splitlines() if "run_sweep.py" in line
           and "--missing_ranges" not in line]
