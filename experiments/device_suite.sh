@@ -83,10 +83,6 @@ study_sweep() {
     ${STUDY_CARRIED:+--carried_root="$STUDY_CARRIED"} \
     $(for f in ${STUDY_FLAGS:-}; do printf -- "--extra_flag=%s " "$f"; done) > "$3" 2>&1
 }
-# $RUNS' CSVs, JSONs, logs and texts under 4 MB (not checkpoints), warm starts, exported params,
-# each workdir's newest figure, as $OUT/runs.tar.gz. Written beside it and then renamed, so a pack
-# cut off mid-tar leaves the last whole tarball in place. (tar's nonzero exit for a log that grew
-# while it read, as logs do in a timed pack mid-run, still gives a usable tarball: it is renamed.)
 # The device tool returns files of at most 16 MiB: $OUT/$1, if bigger than $PACK_PART_BYTES
 # (15 MB), travels as $1.part* (`cat $1.part* > $1`); an earlier pack's parts never stay stale.
 return_in_parts() {
@@ -100,6 +96,10 @@ return_in_parts() {
     rm -f "$OUT/$name".part*
   fi
 }
+# $RUNS' CSVs, JSONs, logs and texts under 4 MB (not checkpoints), warm starts, exported params,
+# each workdir's newest figure, as $OUT/runs.tar.gz. Written beside it and then renamed, so a pack
+# cut off mid-tar leaves the last whole tarball in place. (tar's nonzero exit for a log that grew
+# while it read, as logs do in a timed pack mid-run, still gives a usable tarball: it is renamed.)
 pack_runs_tarball() {
   local list
   list=$(mktemp /tmp/pack.list.XXXXXX)
@@ -437,8 +437,9 @@ run_stage() {
        # Compile caches (Warp's generated sources stay behind: its binaries and metadata
        # suffice), in parts when big (session 41, H200: stack and push, 22.4 MB packed).
        if [ "${PACK_CACHE:-1}" = 1 ] && [ -d cache ]; then
-         tar czf /tmp/cache.tar.gz --exclude="*.cu" --exclude="*.cpp" cache \
-           && mv /tmp/cache.tar.gz "$OUT/" && return_in_parts cache.tar.gz \
+         # (tar's status is not checked: a kernel cache written while it reads still packs)
+         tar czf /tmp/cache.tar.gz --exclude="*.cu" --exclude="*.cpp" cache
+         mv /tmp/cache.tar.gz "$OUT/" && return_in_parts cache.tar.gz \
            && echo "compile caches: $(du -sh cache | cut -f1), returned as $(cd "$OUT" && ls cache.tar.gz* | tr '\n' ' ')"
        fi)
       ls -la "$OUT" ;;
