@@ -1,0 +1,34 @@
+"""Push's reset layout (`push_layout="unsolved"`): each cube's distance to its own MATCH target
+over many resets, from the env's own sampler and config.
+
+  XLA_FLAGS=--xla_cpu_use_fusion_emitters=false python3 \
+    docs/measurements/cpu_s41/push_layout_own_target_distances.py [<out.json>]
+"""
+import json
+import sys
+
+import jax
+import numpy as np
+
+from repmatters.sim import layout, rewards, scene
+from repmatters.sim.env import default_config
+
+NUM_RESETS = 4096
+c = default_config()
+targets = np.asarray(rewards.MATCH_TARGETS[:, :2])
+sample = jax.jit(jax.vmap(lambda k: layout.sample_cube_layout(
+    k, center=np.asarray(scene.BASKET_CENTER[:2]), targets=targets, spread=c.cube_spread,
+    min_distance=c.cube_min_distance, own_clearance=c.push_own_clearance,
+    attempts=32, candidates=256)))                      # as SawyerBasketEnv._sample_cubes
+xy = np.asarray(sample(jax.random.split(jax.random.PRNGKey(0), NUM_RESETS)))   # [N, 3, 2]
+out = {"resets": NUM_RESETS, "own_clearance": c.push_own_clearance, "spread": c.cube_spread}
+for i, cube in enumerate(("green", "yellow")):
+  d = np.linalg.norm(xy[:, i] - targets[i], axis=-1)
+  out[cube] = {"median": float(np.median(d)), "q10": float(np.quantile(d, 0.1)),
+               "q90": float(np.quantile(d, 0.9)), "mean": float(d.mean()),
+               "over_6cm": float(np.mean(d > 0.06))}
+  print("%-6s own-target distance: median %.3f m, q10 %.3f, q90 %.3f, over 6 cm %.1f%%"
+        % (cube, out[cube]["median"], out[cube]["q10"], out[cube]["q90"],
+           100 * out[cube]["over_6cm"]))
+if len(sys.argv) > 1:
+  json.dump(out, open(sys.argv[1], "w"), indent=1)
