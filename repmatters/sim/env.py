@@ -19,6 +19,7 @@ PROPRIO_SIZE = 45      # per frame: q 7, qvel 7, torque 7, finger ticks 1 / tick
 PROPRIO_HISTORY = 3    # current frame and the two previous ones (paper: history 2)
 CUBE_FEATURES = 13     # pos 3, quat 4, linear vel 3, angular vel 3
 FEATURES_SIZE = PROPRIO_SIZE + 3 * CUBE_FEATURES + 3 * 3   # + TCP-to-cube vectors
+PUSH_LAYOUTS = ("unsolved", "balanced", "shared")         # config.push_layout's choices
 
 
 def default_config() -> ml_collections.ConfigDict:
@@ -35,8 +36,10 @@ def default_config() -> ml_collections.ConfigDict:
   c.cube_spread = 0.058        # cube centres within +-spread of the basket centre (x, y)
   c.cube_min_distance = 0.075  # > cube diagonal: no overlap whatever the yaw
   # Push's initial layout: "unsolved" (the lift / stack rules, and green / yellow at least
-  # push_own_clearance from their own targets: `sim/layout.py`) or "shared" (the lift / stack
-  # one, push's until 2026-12-19: 70% of push episodes then start with a cube on its own target).
+  # push_own_clearance from their own targets: `sim/layout.py`), "balanced" (the same rules,
+  # green and yellow placed in a random order: "unsolved" starts yellow nearer its target) or
+  # "shared" (the lift / stack one, push's until 2026-12-19: 70% of push episodes then start
+  # with a cube on its own target).
   c.push_layout = "unsolved"
   c.push_own_clearance = 0.035
   c.init_tcp_lo = [0.53, -0.07, 0.17]
@@ -108,8 +111,8 @@ class SawyerBasketEnv:
     self.impl = resolve_impl(config.impl)
     self.mj_model = scene.build_mj_model(config.timestep, config.solver_iterations,
                                          config.ls_iterations, config.impratio)
-    if config.push_layout not in ("shared", "unsolved"):
-      raise ValueError("push_layout must be 'shared' or 'unsolved', got %r" % config.push_layout)
+    if config.push_layout not in PUSH_LAYOUTS:
+      raise ValueError("push_layout must be one of %s, got %r" % (PUSH_LAYOUTS, config.push_layout))
     self.n_substeps = int(round(config.control_dt / config.timestep))
     if abs(self.n_substeps * config.timestep - config.control_dt) > 1e-9:
       raise ValueError("control_dt must be a multiple of timestep")
@@ -141,11 +144,13 @@ class SawyerBasketEnv:
 
   def _sample_cubes(self, key: jax.Array) -> jax.Array:
     """f32[3, 2] cube xy (`sim/layout.py`): pairwise >= cube_min_distance, none that close to
-    another cube's MATCH target; push with `push_layout="unsolved"` also keeps green and yellow
-    push_own_clearance from their own."""
+    another cube's MATCH target; push with `push_layout="unsolved"` or `"balanced"` also keeps
+    green and yellow push_own_clearance from their own."""
     c = self.config
-    unsolved = self.domain == "push" and c.push_layout == "unsolved"
-    return layout.sample_cube_layout(
+    unsolved = self.domain == "push" and c.push_layout in ("unsolved", "balanced")
+    sample = (layout.sample_balanced_layout if self.domain == "push" and c.push_layout == "balanced"
+              else layout.sample_cube_layout)
+    return sample(
         key, center=jnp.asarray(scene.BASKET_CENTER[:2]),
         targets=jnp.asarray(self.match_targets[:, :2]), spread=c.cube_spread,
         min_distance=c.cube_min_distance,

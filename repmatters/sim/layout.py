@@ -11,9 +11,13 @@ Rules on the centres of green, yellow and blue (x, y), within +-spread of the ba
   (`docs/measurements/cpu_s18/push_layout.json`). Push's default, `push_layout="unsolved"`, uses
   `push_own_clearance` (3.5 cm: outside `btol`'s 2 cm), so its main task starts unsolved.
 
-Sampling is sequential rejection, blue first (it avoids both targets), then green, then yellow,
-in independent attempts of `candidates` draws per cube; the first attempt in which every cube
-found a valid draw is kept, and `FALLBACK_XY` (valid under every rule above) is the last resort.
+Sampling is sequential rejection, blue first (it avoids both targets), then green, then yellow
+(`order`), in independent attempts of `candidates` draws per cube; the first attempt in which
+every cube found a valid draw is kept, and `FALLBACK_XY` (valid under every rule above) is the
+last resort. The cube placed last, under the most constraints, lands nearer its own target: at
+push's clearance yellow's own-target distance has median 3.9 cm and 90th percentile 5.4 cm,
+green's 4.8 and 8.6 (`docs/measurements/cpu_s41/`). `sample_balanced_layout` places green and
+yellow in a random order per reset, so neither cube is favoured (push's `push_layout="balanced"`).
 """
 
 import jax
@@ -24,6 +28,7 @@ import numpy as np
 # (tests/sim/test_layout.py).
 FALLBACK_XY = np.array([[0.0, 0.055], [0.055, 0.0], [-0.055, -0.055]], np.float32)
 _ORDER = (2, 0, 1)                                  # blue, green, yellow
+_ORDER_YELLOW_FIRST = (2, 1, 0)                     # blue, yellow, green
 
 
 def layout_valid(xy: jax.Array, targets: jax.Array, *, min_distance: float,
@@ -41,7 +46,7 @@ def layout_valid(xy: jax.Array, targets: jax.Array, *, min_distance: float,
 
 def sample_cube_layout(key: jax.Array, *, center: jax.Array, targets: jax.Array, spread: float,
                        min_distance: float, own_clearance: float = 0.0, attempts: int = 4,
-                       candidates: int = 128) -> jax.Array:
+                       candidates: int = 128, order=_ORDER) -> jax.Array:
   """f32[3, 2] centres of green, yellow, blue.
 
   With own_clearance 0, the default 4 attempts of 128 draws succeed on > 99.9% of keys; with
@@ -54,7 +59,7 @@ def sample_cube_layout(key: jax.Array, *, center: jax.Array, targets: jax.Array,
   t_foreign = {2: (targets[0], targets[1]), 0: (targets[1],), 1: (targets[0],)}
   chosen = {}
   valid = jnp.ones(attempts, bool)
-  for cube in _ORDER:
+  for cube in order:
     ok = jnp.ones((attempts, candidates), bool)
     for t in t_foreign[cube]:
       ok &= jnp.linalg.norm(cand[cube] - t, axis=-1) >= min_distance
@@ -67,3 +72,12 @@ def sample_cube_layout(key: jax.Array, *, center: jax.Array, targets: jax.Array,
     valid &= jnp.any(ok, axis=1)
   xy = jnp.stack([chosen[0], chosen[1], chosen[2]], axis=1)                  # [A, 3, 2]
   return jnp.where(jnp.any(valid), xy[jnp.argmax(valid)], jnp.asarray(FALLBACK_XY) + center)
+
+
+def sample_balanced_layout(key: jax.Array, **kwargs) -> jax.Array:
+  """f32[3, 2] as `sample_cube_layout`, with green and yellow placed in a random order (even
+  odds) after blue, so that their own-target distances share one distribution."""
+  k_xy, k_order = jax.random.split(key)
+  green_first = sample_cube_layout(k_xy, order=_ORDER, **kwargs)
+  yellow_first = sample_cube_layout(k_xy, order=_ORDER_YELLOW_FIRST, **kwargs)
+  return jnp.where(jax.random.bernoulli(k_order), yellow_first, green_first)

@@ -86,3 +86,34 @@ def test_push_resets_start_unsolved_and_settled():
   np.testing.assert_allclose(cubes[..., 2], scene.CUBE_REST_Z, atol=2e-3)
   own = np.linalg.norm(cubes[:, :2, :2] - rewards.MATCH_TARGETS[None, :, :2], axis=-1)
   assert np.all(own > 0.03)
+
+
+def _own_target_distances(sampler, n=2048):
+  xy = jax.jit(jax.vmap(lambda k: sampler(
+      k, center=CENTER, targets=TARGETS, spread=_C.cube_spread, **UNSOLVED)))(
+          jax.random.split(jax.random.PRNGKey(3), n))                          # [N, 3, 2]
+  assert bool(jnp.all(layout.layout_valid(xy, TARGETS, **RULES)))
+  return np.linalg.norm(np.asarray(xy[:, :2]) - np.asarray(TARGETS), axis=-1)  # [N, 2]
+
+
+def test_the_cube_placed_last_starts_nearer_its_target_unless_balanced():
+  """Sequential placement squeezes the last cube (yellow) toward its own target (session 41:
+  median 3.9 cm against green's 4.8); the balanced sampler gives both one distribution."""
+  d = _own_target_distances(layout.sample_cube_layout)
+  assert np.median(d[:, 0]) - np.median(d[:, 1]) > 0.006
+  assert np.quantile(d[:, 0], 0.9) - np.quantile(d[:, 1], 0.9) > 0.02
+  d = _own_target_distances(layout.sample_balanced_layout)
+  # (the rules are symmetric under the point reflection through the basket centre that swaps
+  # the two targets; what is left is sampling noise: 1 and 6 mm on this seed)
+  assert abs(np.median(d[:, 0]) - np.median(d[:, 1])) < 0.003
+  assert abs(np.quantile(d[:, 0], 0.9) - np.quantile(d[:, 1], 0.9)) < 0.01
+  assert np.all(d > _C.push_own_clearance - 1e-6)
+
+
+def test_balanced_push_resets_start_unsolved():
+  env = sim.make_env("push", impl="jax", push_layout="balanced")
+  st = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(1), 8))
+  assert np.all(np.asarray(st.rewards[:, env.task_names.index("match_positions")]) == 0.0)
+  cubes = np.asarray(st.data.xpos[:, env.ids.cube_body])               # [8, 3, 3]
+  own = np.linalg.norm(cubes[:, :2, :2] - rewards.MATCH_TARGETS[None, :, :2], axis=-1)
+  assert np.all(own > 0.03)

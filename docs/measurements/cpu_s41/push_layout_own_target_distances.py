@@ -16,19 +16,22 @@ from repmatters.sim.env import default_config
 NUM_RESETS = 4096
 c = default_config()
 targets = np.asarray(rewards.MATCH_TARGETS[:, :2])
-sample = jax.jit(jax.vmap(lambda k: layout.sample_cube_layout(
-    k, center=np.asarray(scene.BASKET_CENTER[:2]), targets=targets, spread=c.cube_spread,
-    min_distance=c.cube_min_distance, own_clearance=c.push_own_clearance,
-    attempts=32, candidates=256)))                      # as SawyerBasketEnv._sample_cubes
-xy = np.asarray(sample(jax.random.split(jax.random.PRNGKey(0), NUM_RESETS)))   # [N, 3, 2]
 out = {"resets": NUM_RESETS, "own_clearance": c.push_own_clearance, "spread": c.cube_spread}
-for i, cube in enumerate(("green", "yellow")):
-  d = np.linalg.norm(xy[:, i] - targets[i], axis=-1)
-  out[cube] = {"median": float(np.median(d)), "q10": float(np.quantile(d, 0.1)),
-               "q90": float(np.quantile(d, 0.9)), "mean": float(d.mean()),
-               "over_6cm": float(np.mean(d > 0.06))}
-  print("%-6s own-target distance: median %.3f m, q10 %.3f, q90 %.3f, over 6 cm %.1f%%"
-        % (cube, out[cube]["median"], out[cube]["q10"], out[cube]["q90"],
-           100 * out[cube]["over_6cm"]))
+for name, sampler in (("unsolved", layout.sample_cube_layout),
+                      ("balanced", layout.sample_balanced_layout)):   # push_layout=<name>
+  sample = jax.jit(jax.vmap(lambda k: sampler(
+      k, center=np.asarray(scene.BASKET_CENTER[:2]), targets=targets, spread=c.cube_spread,
+      min_distance=c.cube_min_distance, own_clearance=c.push_own_clearance,
+      attempts=32, candidates=256)))                    # as SawyerBasketEnv._sample_cubes
+  xy = np.asarray(sample(jax.random.split(jax.random.PRNGKey(0), NUM_RESETS)))  # [N, 3, 2]
+  for i, cube in enumerate(("green", "yellow")):
+    d = np.linalg.norm(xy[:, i] - targets[i], axis=-1)
+    r = {"median": float(np.median(d)), "q10": float(np.quantile(d, 0.1)),
+         "q90": float(np.quantile(d, 0.9)), "mean": float(d.mean()),
+         "over_6cm": float(np.mean(d > 0.06))}
+    # (the unsolved rows keep their session-41 keys: "green", "yellow")
+    out[cube if name == "unsolved" else name + "/" + cube] = r
+    print("%-8s %-6s own-target distance: median %.3f m, q10 %.3f, q90 %.3f, over 6 cm %.1f%%"
+          % (name, cube, r["median"], r["q10"], r["q90"], 100 * r["over_6cm"]))
 if len(sys.argv) > 1:
   json.dump(out, open(sys.argv[1], "w"), indent=1)
