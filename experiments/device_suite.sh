@@ -357,7 +357,10 @@ run_stage() {
       local parts found=0
       for parts in ${CKPT_PARTS_DIR:-runs/carry}; do
         local ckpts=0 cache=0; compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && ckpts=1
-        compgen -G "$parts/cache.tar.gz*" > /dev/null && cache=1
+        # The caches: the parts a pack split them into, else one cache.tar.gz.
+        local cache_files=("$parts/cache.tar.gz")
+        compgen -G "$parts/cache.tar.gz.part*" > /dev/null && cache_files=("$parts"/cache.tar.gz.part*)
+        [ -f "${cache_files[0]}" ] && cache=1
         if [ $ckpts = 0 ] && [ $cache = 0 ]; then
           echo "no $parts/ckpts.tar.gz.part* or $parts/cache.tar.gz(.part*) to restore" >&2; continue
         fi
@@ -365,9 +368,7 @@ run_stage() {
         if [ $ckpts = 1 ]; then
           cat "$parts"/ckpts.tar.gz.part* | tar xz -C "$RUNS" && echo "restored from $parts:" && ls "$RUNS"
         fi
-        if [ $cache = 1 ]; then   # the parts a pack split it into, else one cache.tar.gz
-          local cache_files=("$parts/cache.tar.gz")
-          compgen -G "$parts/cache.tar.gz.part*" > /dev/null && cache_files=("$parts"/cache.tar.gz.part*)
+        if [ $cache = 1 ]; then
           cat "${cache_files[@]}" | tar xz -C "$RUNS" && echo "compile caches restored:" \
             && du -sh "$RUNS"/cache/* 2>/dev/null
         fi

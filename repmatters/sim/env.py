@@ -147,8 +147,9 @@ class SawyerBasketEnv:
     another cube's MATCH target; push with `push_layout="unsolved"` or `"balanced"` also keeps
     green and yellow push_own_clearance from their own."""
     c = self.config
-    unsolved = self.domain == "push" and c.push_layout in ("unsolved", "balanced")
-    sample = (layout.sample_balanced_layout if self.domain == "push" and c.push_layout == "balanced"
+    push_layout = c.push_layout if self.domain == "push" else "shared"
+    unsolved = push_layout != "shared"
+    sample = (layout.sample_balanced_layout if push_layout == "balanced"
               else layout.sample_cube_layout)
     return sample(
         key, center=jnp.asarray(scene.BASKET_CENTER[:2]),

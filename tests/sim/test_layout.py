@@ -76,8 +76,9 @@ def test_push_layout_setting():
     sim.make_env("push", impl="jax", push_layout="random")
 
 
-def test_push_resets_start_unsolved_and_settled():
-  env = sim.make_env("push", impl="jax", push_layout="unsolved")
+@pytest.mark.parametrize("push_layout", ["unsolved", "balanced"])
+def test_push_resets_start_unsolved_and_settled(push_layout):
+  env = sim.make_env("push", impl="jax", push_layout=push_layout)
   reset = jax.jit(jax.vmap(env.reset))
   mi = env.task_names.index("match_positions")
   st = reset(jax.random.split(jax.random.PRNGKey(0), 16))
@@ -109,11 +110,3 @@ def test_the_cube_placed_last_starts_nearer_its_target_unless_balanced():
   assert abs(np.quantile(d[:, 0], 0.9) - np.quantile(d[:, 1], 0.9)) < 0.01
   assert np.all(d > _C.push_own_clearance - 1e-6)
 
-
-def test_balanced_push_resets_start_unsolved():
-  env = sim.make_env("push", impl="jax", push_layout="balanced")
-  st = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(1), 8))
-  assert np.all(np.asarray(st.rewards[:, env.task_names.index("match_positions")]) == 0.0)
-  cubes = np.asarray(st.data.xpos[:, env.ids.cube_body])               # [8, 3, 3]
-  own = np.linalg.norm(cubes[:, :2, :2] - rewards.MATCH_TARGETS[None, :, :2], axis=-1)
-  assert np.all(own > 0.03)
