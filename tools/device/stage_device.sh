@@ -1,8 +1,9 @@
 #!/bin/bash
 # Stage everything the GPU machine needs, in one command, at the versions every device figure
 # since session 4 ran under (mujoco / mujoco-core 4.0.1, mujoco-mjx 3.17.0, warp-lang 1.18.0):
-# ../shared/device/stage.sh with those pins, then tools/device/warp_bundle.sh (warp in 4 parts of
-# about 20 MB, each carried in a call of its own beside the tree).
+# ../shared/device/stage.sh with those pins, then tools/device/warp_bundle.sh (warp in parts that
+# fill each call's 64 MiB beside the tree; it prints the carry of each call: four calls with a
+# tree of 34 MB, session 42).
 # Run from the project root on this machine (about 5 min: xz -9e of warp). Override the pins
 # with DEVICE_MUJOCO / DEVICE_MJX / WARP_VERSION (keep mujoco and mujoco-core on one version:
 # a mismatched pair fails `import mujoco`, session 12). Why pinned: on 2026-12-17 an unpinned
