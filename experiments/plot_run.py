@@ -72,20 +72,19 @@ def why_empty(workdir: str) -> str:
 
 def plot(workdirs: List[str], labels: List[str], out: str, title: str = "") -> List[str]:
   """Draws the figure; returns the written paths. Raises if no workdir has any curve."""
-  curves = len(workdirs) * len(CURVES)  # legend entries at most: a panel of their own below
-  legend_h = 0.16 * curves
+  runs = [(label, read_curves(workdir)) for workdir, label in zip(workdirs, labels)]
+  drawn = sum(len(curves) for _, curves in runs)
+  if not drawn:
+    raise ValueError("no episodes.csv or chunks.csv curve in %s" % workdirs)
+  legend_h = 0.16 * drawn + 0.2  # the legend's panel below, sized to the curves drawn
   fig, (*axes, legend_ax) = plt.subplots(3, 1, figsize=(7, 7 + legend_h),
                                          gridspec_kw={"height_ratios": [3.5, 3.5, legend_h]})
   colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-  drawn = 0
-  for i, (workdir, label) in enumerate(zip(workdirs, labels)):
-    for what, style, column, cols in read_curves(workdir):
+  for i, (label, curves) in enumerate(runs):
+    for what, style, column, cols in curves:
       for ax, x in zip(axes, (cols["env_steps"] / 1e6, cols["wall_clock_s"] / 60.0)):
         ax.plot(x, cols[column], linestyle=style, color=colours[i % len(colours)],
                 label="%s, %s" % (label, what))
-      drawn += 1
-  if not drawn:
-    raise ValueError("no episodes.csv or chunks.csv curve in %s" % workdirs)
   axes[0].set_xlabel("env steps (millions)")
   axes[1].set_xlabel("wall-clock (minutes, from the first launch)")
   for ax in axes:
