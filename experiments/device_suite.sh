@@ -45,6 +45,16 @@ RUNS_ABS=$(cd "$RUNS" && pwd)
 export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$RUNS_ABS/cache/jax}
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=${CACHE_MIN_COMPILE_S:-5}
 export WARP_CACHE_PATH=${WARP_CACHE_PATH:-$RUNS_ABS/cache/warp}
+# MuJoCo Warp's kernels built ahead of time on the CPU machine (tools/device/warp_kernels.sh; the
+# prelude keeps them under $DEVICE_KERNELS): into this visit's Warp cache, never over a file
+# there. A fresh machine then loads the physics step's modules instead of building them (138 s
+# of session 40's lift command).
+kernels=${DEVICE_KERNELS:-/tmp/warp-kernels}
+if [ -f "$kernels/.unpacked" ]; then
+  mkdir -p "$WARP_CACHE_PATH"
+  (cd "$kernels" && tar cf - --exclude=.unpacked .) | tar xf - -C "$WARP_CACHE_PATH" --skip-old-files \
+    && echo "warp kernels built ahead of time: $(find "$kernels" -mindepth 2 -maxdepth 2 -type d | wc -l) modules in $WARP_CACHE_PATH"
+fi
 if [ "${MPS:-0}" = 1 ]; then   # CUDA MPS: concurrent processes share the GPU's SMs
   export CUDA_MPS_PIPE_DIRECTORY=/tmp/mps_pipe CUDA_MPS_LOG_DIRECTORY=/tmp/mps_log
   mkdir -p "$CUDA_MPS_PIPE_DIRECTORY" "$CUDA_MPS_LOG_DIRECTORY"

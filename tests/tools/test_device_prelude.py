@@ -97,3 +97,23 @@ def test_wheels_that_do_not_import_together_stop_the_prelude(tmp_path):
   assert out.returncode != 0 and "reached" not in out.stdout
   assert "do not import together" in out.stderr
   assert not (tmp_path / "site" / ".staged").exists()
+
+
+def test_kernels_built_ahead_of_time_are_kept_for_the_suite(tmp_path):
+  project, _ = _bundle(tmp_path)
+  (tmp_path / "site").mkdir()
+  (tmp_path / "site" / ".staged").write_text("")
+  with tarfile.open(project / ".device" / "warp_kernels.tar.gz", "w:gz") as tar:
+    for name in ("1.18.0/wp_a_1111111/wp_a_1111111.sm90.cubin", "1.18.0/wp_b_2222222/wp_b_2222222.meta"):
+      info = tarfile.TarInfo(name)
+      info.size = 4
+      tar.addfile(info, io.BytesIO(b"data"))
+  env = dict(os.environ, DEVICE_SITE=str(tmp_path / "site"), DEVICE_PARTS=str(tmp_path / "parts"),
+             DEVICE_KERNELS=str(tmp_path / "kernels"))
+  run = lambda: subprocess.run(["bash", "-c", "source tools/device/prelude.sh"], cwd=project,
+                               env=env, capture_output=True, text=True, timeout=60)
+  first = run()
+  assert first.returncode == 0, first.stderr
+  assert "warp kernels built ahead of time: 2 modules" in first.stdout
+  assert (tmp_path / "kernels/1.18.0/wp_a_1111111/wp_a_1111111.sm90.cubin").read_bytes() == b"data"
+  assert "built ahead of time" not in run().stdout   # once per machine

@@ -13,7 +13,9 @@ SUITE = os.path.join(ROOT, "experiments", "device_suite.sh")
 
 def _suite(tmp_path, runs, out, stages, limit_s=None, **env):
   """Runs the suite; limit_s: under `timeout limit_s`, as the device calls run it."""
-  full = dict(os.environ, RUNS=str(runs), OUT=str(out), STAGES=stages, **env)
+  full = dict(os.environ, RUNS=str(runs), OUT=str(out), STAGES=stages,
+              DEVICE_KERNELS=str(tmp_path / "no_kernels_built_ahead"))
+  full.update(env)
   full.pop("JAX_COMPILATION_CACHE_DIR", None)
   full.pop("WARP_CACHE_PATH", None)
   limit = ["timeout", str(limit_s)] if limit_s else []
@@ -55,6 +57,29 @@ def test_caches_and_checkpoints_round_trip(tmp_path):
   assert (runs2 / "cache/warp/wp_smooth_1a2b/smooth.sm90.cubin").read_text() == "cubin"
   assert (runs2 / "agent_lift/checkpoints/4096/state").read_text() == "weights"
   assert not (runs2 / "agent_lift/checkpoints/2048").exists()  # only the newest travels
+
+
+def test_kernels_built_ahead_of_time_join_the_warp_cache_without_overwriting(tmp_path):
+  kernels = tmp_path / "warp-kernels"   # as the prelude leaves .device/warp_kernels.tar.gz
+  for name, text in [("1.18.0/wp_smooth_9b1e724/wp_smooth_9b1e724.sm90.cubin", "ahead"),
+                     ("1.18.0/wp_smooth_9b1e724/wp_smooth_9b1e724.meta", "ahead"),
+                     ("1.18.0/wp_ccd_7f4e6da/wp_ccd_7f4e6da.sm90.cubin", "ahead"), (".unpacked", "")]:
+    (kernels / name).parent.mkdir(parents=True, exist_ok=True)
+    (kernels / name).write_text(text)
+  runs = tmp_path / "visit"
+  built = runs / "cache/warp/1.18.0/wp_ccd_7f4e6da/wp_ccd_7f4e6da.sm90.cubin"
+  built.parent.mkdir(parents=True)
+  built.write_text("built on the GPU")
+  proc = _suite(tmp_path, runs, tmp_path / "out", "pack", DEVICE_KERNELS=str(kernels),
+                PACK_CHECKPOINTS="0")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert "warp kernels built ahead of time: 2 modules" in proc.stdout
+  cache = runs / "cache/warp/1.18.0"
+  assert (cache / "wp_smooth_9b1e724/wp_smooth_9b1e724.sm90.cubin").read_text() == "ahead"
+  assert built.read_text() == "built on the GPU"   # a file already there stays
+  assert not (runs / "cache/warp/.unpacked").exists()
+  proc = _suite(tmp_path, tmp_path / "other", tmp_path / "out2", "pack", PACK_CHECKPOINTS="0")
+  assert "built ahead of time" not in proc.stdout   # none kept: the suite says nothing
 
 
 def test_a_big_compile_cache_travels_in_parts(tmp_path):

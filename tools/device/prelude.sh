@@ -1,10 +1,13 @@
 # Sourced at the start of a device command (`source tools/device/prelude.sh && ...`): installs
 # the carried wheels of .device/whl into /tmp/site once per machine and, when every part of
 # the warp bundle (tools/device/warp_bundle.sh) is under /tmp/warp-parts, unpacks warp-lang
-# there too; puts /tmp/site and the repo on the path. DEVICE_SITE / DEVICE_PARTS move those two
-# folders (tests).
+# there too; keeps MuJoCo Warp's kernels built ahead of time (.device/warp_kernels.tar.gz,
+# tools/device/warp_kernels.sh) under /tmp/warp-kernels, for experiments/device_suite.sh to copy
+# into a visit's Warp cache; puts /tmp/site and the repo on the path. DEVICE_SITE / DEVICE_PARTS
+# / DEVICE_KERNELS move those folders (tests).
 _site=${DEVICE_SITE:-/tmp/site}
 _parts=${DEVICE_PARTS:-/tmp/warp-parts}
+_kernels=${DEVICE_KERNELS:-/tmp/warp-kernels}
 if [ -d .device-w0 ] || [ -d .device-w1 ]; then
   for d in .device-w*; do [ -d "$d" ] && DEVICE_PARTS=$_parts bash tools/device/warp_part.sh "${d#.device-w}"; done
 fi
@@ -19,6 +22,11 @@ if [ ! -f "$_site/.staged" ]; then
     return 1
   fi
   touch "$_site/.staged"
+fi
+if [ -f .device/warp_kernels.tar.gz ] && [ ! -f "$_kernels/.unpacked" ]; then
+  mkdir -p "$_kernels" && tar xzf .device/warp_kernels.tar.gz -C "$_kernels" \
+    && touch "$_kernels/.unpacked" \
+    && echo "warp kernels built ahead of time: $(find "$_kernels" -mindepth 2 -maxdepth 2 -type d | wc -l) modules"
 fi
 if [ -f .device/warp_bundle ] && [ ! -f "$_site/.warp" ]; then
   parts=$(sed -n 's/^parts=//p' .device/warp_bundle)

@@ -21,5 +21,8 @@ SKIP="mujoco mujoco-core mujoco-mjx" bash ../shared/device/stage.sh --warp
 python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
   --platform manylinux_2_28_x86_64 --platform any -d .device/whl \
   "mujoco==$mujoco" "mujoco-core==$mujoco" "mujoco-mjx==$mjx"
+# The physics step's Warp kernels, built here for the GPU (into .device/, before its size sets
+# the bundle's parts); a failure only leaves the GPU to build them as before
+bash tools/device/warp_kernels.sh || echo "no warp kernels built ahead of time (the GPU builds them)" >&2
 bash tools/device/warp_bundle.sh
 ls .device/whl
