@@ -23,8 +23,8 @@ def test_the_traced_step_launches_the_solver_collision_and_bridge_modules(tmp_pa
   proc = _tool("--out=%s" % (tmp_path / "unused.tar.gz"), "--list")
   assert proc.returncode == 0, proc.stderr[-2000:]
   assert "modules of one env step" in proc.stdout
-  names = [line.split()[1] for line in proc.stdout.splitlines()
-           if line.split() and line.split()[0].isdigit()]
+  rows = [line.split() for line in proc.stdout.splitlines()]
+  names = [r[1] for r in rows if len(r) == 2 and r[0].isdigit() and r[1].startswith("wp_")]
   assert len(names) >= 30
   for part in ("mujoco_warp._src.solver_", "mujoco_warp._src.smooth_", "ccd_kernel",
                "_nxn_broadphase", "mujoco.mjx.warp.ffi_"):
