@@ -3,9 +3,9 @@
   PYTHONPATH=<site with the device's mujoco, mujoco-mjx, warp-lang>:. \
     python3 tools/device/warp_kernels.py --out=.device/warp_kernels.tar.gz --arch=90
 
-Each fresh GPU machine used to spend 138 s of a visit (session 40, H100: 39 modules, the
-convex collision kernel alone 51 s) compiling the Warp modules of one physics step before the
-first chunk. Warp's NVRTC runs without a GPU, and a module's cache name depends only on its
+A fresh GPU machine spends the start of a visit compiling the Warp modules of one physics step
+before the first chunk (session 40, H100: 39 modules in 138 s, the convex collision kernel alone
+51 s). Warp's NVRTC runs without a GPU, and a module's cache name depends only on its
 code and options, so the same binaries can be built here: trace one `mujoco_warp.step` of the
 env's own model (`sim.scene.build_mj_model` with `sim.env.default_config()`'s solver settings)
 with `wp.launch` recorded instead of run, then compile each launched module (at the block size
@@ -15,7 +15,8 @@ them as "(cached)". A module the GPU asks for that is not here (another model or
 setting, other versions) it compiles as before: a miss costs nothing but the build.
 
 Run it with the device's versions (tools/device/warp_kernels.sh installs them for this machine's
-Python): a kernel's hash changes with the mujoco-mjx and warp-lang versions.
+Python): a kernel's hash changes with the mujoco-mjx and warp-lang versions, and with the scene
+and solver settings, so build again after changing those.
 """
 
 import argparse
