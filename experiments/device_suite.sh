@@ -172,6 +172,7 @@ run_stage() {
         pids+=($!)
       done
       wait_all "${pids[@]}"; echo "agents rc=$?"
+      for task in ${TASKS:-lift}; do bash tools/device/warp_loads.sh "$RUNS/agent_$task.log"; done
       pids=()
       # Three evaluations per task run at once (greedy, sampled actions, scheduled by the
       # learned SAC-Q table): each gets at most 0.3 of the GPU memory (two at

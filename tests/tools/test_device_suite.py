@@ -563,3 +563,19 @@ def test_a_study_under_mps_without_failures_runs_once(tmp_path):
                 STUDY="inputs:lift:small")
   assert proc.returncode == 0, proc.stdout + proc.stderr
   assert len(_sweep_calls(tmp_path)) == 1 and "MPS off" not in proc.stdout
+
+
+def test_warp_loads_counts_cached_and_compiled_modules(tmp_path):
+  log = tmp_path / "agent_push.log"
+  log.write_text(
+      "Module mujoco.mjx.warp.ffi 4443472 load on device 'cuda:0' took 668.49 ms  (compiled)\n"
+      "Module ccd_kernel_builder__locals__ccd_kernel_7f4e6daa 7f4e6da load on device 'cuda:0' "
+      "took 51398.96 ms  (compiled)\n"
+      "Module _solve_done__locals__kernel_a3902419 a390241 load on device 'cuda:0' took 0.52 ms"
+      "  (cached)\n"
+      "step 4096: success 0.1\n")
+  proc = subprocess.run(["bash", os.path.join(ROOT, "tools", "device", "warp_loads.sh"), str(log),
+                         str(tmp_path / "missing.log")], capture_output=True, text=True,
+                        timeout=30)
+  assert proc.returncode == 0, proc.stderr
+  assert proc.stdout == ("%s: warp modules: 1 loaded from the cache, 2 compiled (52 s)\n" % log)
