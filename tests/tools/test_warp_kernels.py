@@ -42,7 +42,7 @@ def test_a_module_compiles_for_sm90_into_a_kernel_cache_tarball(tmp_path):
     names = sorted(tar.getnames())
   import warp  # pylint: disable=import-outside-toplevel
   assert len(names) == 2, names
-  version, module, cubin = names[1].split("/") if names[1].endswith(".cubin") else names[0].split("/")
+  version, module, cubin = next(n for n in names if n.endswith(".cubin")).split("/")
   assert version == warp.__version__ and module.startswith("wp__solve_done")
   assert cubin == module + ".sm90.cubin"
   assert any(n.endswith("/" + module + ".meta") for n in names)

@@ -15,6 +15,10 @@ site=${TMPDIR:-/tmp}/warp-kernels-site
 rm -rf "$site"; mkdir -p "$site/whl"
 python3 -m pip download -q --no-deps --only-binary=:all: -d "$site/whl" \
   "mujoco==$mujoco" "mujoco-core==$mujoco" "mujoco-mjx==$mjx" 2>&1 | grep -v "^WARNING" || true
+# (the greps only drop pip's warnings; a download that failed stops here, not at an import)
+for w in mujoco-"$mujoco" mujoco_core-"$mujoco" mujoco_mjx-"$mjx"; do
+  compgen -G "$site/whl/$w-*.whl" > /dev/null || { echo "pip download of mujoco / mujoco-core $mujoco and mujoco-mjx $mjx gave no $w wheel" >&2; exit 1; }
+done
 python3 -m pip install -q --no-deps --no-compile --target "$site/lib" "$site"/whl/*.whl 2>&1 \
   | grep -v "^WARNING" || true
 # warp-lang: the wheel stage.sh left in $TMPDIR, else the bundle of warp_bundle.sh's parts
