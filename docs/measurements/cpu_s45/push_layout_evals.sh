@@ -1,0 +1,19 @@
+#!/bin/bash
+# Session 45 (CPU, JAX physics): push's warm start (27.12M env steps) under its own
+# SAC-Q schedule, 32 evaluation episodes, on the default "unsolved" layout and on "balanced";
+# then each cube's distance to its target per episode (docs/measurements/cpu_s26/push_cube_distances.py).
+# The traces (1.4 MB gzipped) are left out of the repo: this script makes them again.
+set -euo pipefail
+cd "$(git rev-parse --show-toplevel)"
+export XLA_FLAGS=--xla_cpu_use_fusion_emitters=false
+w=${TMPDIR:-/tmp}/s45/pushw
+here=docs/measurements/cpu_s45
+[ -d "$w/checkpoints" ] || python3 experiments/train_agent.py --task=push \
+  --warm_start=docs/warm_starts/agent_push.npz --total_env_steps=0 --workdir="$w" --progress=false
+for layout in ${LAYOUTS:-unsolved balanced}; do
+  python3 experiments/evaluate.py --workdir="$w" --num_envs=32 --all_tasks=false --scheduled \
+    --trace_envs=32 --env_override=push_layout=$layout --output=$here/eval_push_scheduled_$layout.json
+  python3 docs/measurements/cpu_s26/push_cube_distances.py \
+    $here/eval_push_scheduled_${layout}_trace.csv $here/push_cube_distances_$layout.json
+  rm $here/eval_push_scheduled_${layout}_trace.csv
+done
