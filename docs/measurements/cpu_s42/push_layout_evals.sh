@@ -1,16 +1,19 @@
 #!/bin/bash
-# Session 42 (CPU, jax 0.10.2, JAX physics): push's warm start (19.01M env steps) under its own
-# SAC-Q schedule, 32 evaluation episodes, on the default "unsolved" layout and on "balanced";
-# then each cube's distance to its target per episode (docs/measurements/cpu_s26/push_cube_distances.py).
+# Push's warm start (docs/warm_starts/agent_push.npz) under its own SAC-Q schedule, 32 evaluation
+# episodes per layout (default: the "unsolved" layout and "balanced"), then each cube's distance
+# to its target per episode (docs/measurements/cpu_s26/push_cube_distances.py), written to $HERE.
+# Session 42 (CPU, jax 0.10.2, JAX physics): the 19.01M warm start, as written (HERE=cpu_s42).
+# Session 45: the 27.12M warm start, `HERE=docs/measurements/cpu_s45 LAYOUTS=unsolved bash <this>`.
 # The traces (1.4 MB gzipped) are left out of the repo: this script makes them again.
 set -euo pipefail
 cd "$(git rev-parse --show-toplevel)"
 export XLA_FLAGS=--xla_cpu_use_fusion_emitters=false
-w=${TMPDIR:-/tmp}/s42/pushw
-here=docs/measurements/cpu_s42
+here=${HERE:-docs/measurements/cpu_s42}
+w=${TMPDIR:-/tmp}/$(basename "$here")/pushw
 [ -d "$w/checkpoints" ] || python3 experiments/train_agent.py --task=push \
   --warm_start=docs/warm_starts/agent_push.npz --total_env_steps=0 --workdir="$w" --progress=false
-for layout in unsolved balanced; do
+mkdir -p "$here"
+for layout in ${LAYOUTS:-unsolved balanced}; do
   python3 experiments/evaluate.py --workdir="$w" --num_envs=32 --all_tasks=false --scheduled \
     --trace_envs=32 --env_override=push_layout=$layout --output=$here/eval_push_scheduled_$layout.json
   python3 docs/measurements/cpu_s26/push_cube_distances.py \
