@@ -1,8 +1,11 @@
 #!/bin/bash
-# Push's warm start (docs/warm_starts/agent_push.npz) under its own SAC-Q schedule, 32 evaluation
-# episodes per layout (default: the "unsolved" layout and "balanced"), then each cube's distance
-# to its target per episode (docs/measurements/cpu_s26/push_cube_distances.py), written to $HERE.
-# Session 42 (CPU, jax 0.10.2, JAX physics): the 19.01M warm start, as written (HERE=cpu_s42).
+# A push warm start ($WARM_START, default docs/warm_starts/agent_push.npz) under its own SAC-Q
+# schedule, 32 evaluation episodes per layout (default: the "unsolved" layout and "balanced"),
+# then each cube's distance to its target per episode (docs/measurements/cpu_s26/push_cube_distances.py),
+# written to $HERE (default docs/measurements/cpu_s42).
+# Session 42 (CPU, jax 0.10.2, JAX physics): the 19.01M warm start, which docs/warm_starts held
+# until session 45 (`git show e42e7c4:docs/warm_starts/agent_push.npz > /tmp/push_19.01M.npz`,
+# then WARM_START=/tmp/push_19.01M.npz).
 # Session 45: the 27.12M warm start, `HERE=docs/measurements/cpu_s45 LAYOUTS=unsolved bash <this>`.
 # The traces (1.4 MB gzipped) are left out of the repo: this script makes them again.
 set -euo pipefail
@@ -11,7 +14,7 @@ export XLA_FLAGS=--xla_cpu_use_fusion_emitters=false
 here=${HERE:-docs/measurements/cpu_s42}
 w=${TMPDIR:-/tmp}/$(basename "$here")/pushw
 [ -d "$w/checkpoints" ] || python3 experiments/train_agent.py --task=push \
-  --warm_start=docs/warm_starts/agent_push.npz --total_env_steps=0 --workdir="$w" --progress=false
+  --warm_start="${WARM_START:-docs/warm_starts/agent_push.npz}" --total_env_steps=0 --workdir="$w" --progress=false
 mkdir -p "$here"
 for layout in ${LAYOUTS:-unsolved balanced}; do
   python3 experiments/evaluate.py --workdir="$w" --num_envs=32 --all_tasks=false --scheduled \
