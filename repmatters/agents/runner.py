@@ -102,6 +102,16 @@ def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, A
     return state, checkpointer.read_meta()
 
 
+def placed(state: Any, num_devices: int) -> Any:
+  """A restored or warm-started state on the run's devices and committed there, as
+  `trainer.init`'s is, so that `trainer.chunk` compiles once. Arrays made on the host (a warm
+  start's leaves, an empty replay) are uncommitted: the first chunk then compiles for them and
+  the second again for its own committed output (20-22 s on the H100, sessions 45-46)."""
+  if num_devices > 1:
+    return sharding.shard_state(state, sharding.make_mesh(num_devices))
+  return jax.device_put(state, jax.devices()[0])
+
+
 def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                  total_env_steps: int, checkpoint_every_s: float = 300.0,
                  stop_after_s: float = 0.0, eval_every_chunks: int = 0, progress: bool = True,
@@ -215,10 +225,8 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     if len(set(steps)) > 1:
       raise ValueError("the members' checkpoints are at different env steps %s (%s)"
                        % (steps, workdirs))
-    state = restored[0][0] if size == 1 else population.stack_states(
-        trainer, [s for s, _ in restored])
-    if num_devices > 1:
-      state = sharding.shard_state(state, sharding.make_mesh(num_devices))
+    state = placed(restored[0][0] if size == 1 else population.stack_states(
+        trainer, [s for s, _ in restored]), num_devices)
     wall_offset = float(restored[0][1].get("wall_clock_s", 0.0))
     logging.info("resumed from %s at %d env steps", ", ".join(workdirs), steps[0])
     if warm_start:
@@ -229,8 +237,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
     if started.get("task_names") and list(started["task_names"]) != list(trainer.task_names):
       raise ValueError("warm start %s has tasks %s, this run %s" % (
           warm_start, started["task_names"], list(trainer.task_names)))
-    if num_devices > 1:
-      state = sharding.shard_state(state, sharding.make_mesh(num_devices))
+    state = placed(state, num_devices)
     wall_offset = float(started.get("wall_clock_s", 0.0))
     logging.info("warm start from %s (%s) at %d env steps", warm_start,
                  started.get("source"), int(state.env_steps))

@@ -87,6 +87,34 @@ def test_export_then_apply_takes_what_was_learned_and_keeps_the_rest_fresh(train
   assert np.isfinite(float(jnp.sum(jax.tree.leaves(after.learner.critic_params)[0])))
 
 
+def _chunk_twice_compiles(trainer, state):
+  """How many programs `trainer.chunk` holds after two chunks from `state` (which it donates)."""
+  state, _ = trainer.chunk(state)
+  trainer.chunk(state)
+  return trainer.chunk._cache_size()  # pylint: disable=protected-access
+
+
+def test_resumed_and_warm_started_chunks_compile_once(trained, tmp_path):
+  """Placed states (runner.placed) run on the fresh state's program: the GPU runs of sessions
+  45-46 compiled the chunk twice after a warm start (a second chunk of 20-22 s)."""
+  _, run_state, path, _ = trained
+  fresh = lambda: train_lib.make_train(TINY, PointMass(episode_length=8))
+  trainer = fresh()
+  assert _chunk_twice_compiles(trainer, trainer.init(jax.random.PRNGKey(9))) == 1
+  warm = lambda trainer: warm_start.apply(trainer.init(jax.random.PRNGKey(9)), path)[0]
+  trainer = fresh()
+  assert _chunk_twice_compiles(trainer, warm(trainer)) == 2  # as the host made it: two programs
+  trainer = fresh()
+  assert _chunk_twice_compiles(trainer, runner.placed(warm(trainer), 1)) == 1
+  # A checkpoint without its replay (the buffer comes back empty, made on the host).
+  ckpt = Checkpointer(str(tmp_path / "ckpt"), save_replay=False)
+  ckpt.save(int(run_state.env_steps), run_state, {})
+  restored, _ = ckpt.restore(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)))
+  ckpt.close()
+  trainer = fresh()
+  assert _chunk_twice_compiles(trainer, runner.placed(restored, 1)) == 1
+
+
 def test_apply_refuses_a_warm_start_of_another_network(trained, tmp_path):
   path = trained[2]
   wider = train_lib.make_train(dataclasses.replace(TINY, policy_torso_size=32),
