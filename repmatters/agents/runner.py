@@ -106,7 +106,7 @@ def placed(state: Any, num_devices: int) -> Any:
   """A restored or warm-started state on the run's devices and committed there, as
   `trainer.init`'s is, so that `trainer.chunk` compiles once. Arrays made on the host (a warm
   start's leaves, an empty replay) are uncommitted: the first chunk then compiles for them and
-  the second again for its own committed output (20-22 s on the H100, sessions 45-46)."""
+  the second again for its own committed output (19-22 s on the H100 and H200, sessions 41-46)."""
   if num_devices > 1:
     return sharding.shard_state(state, sharding.make_mesh(num_devices))
   return jax.device_put(state, jax.devices()[0])

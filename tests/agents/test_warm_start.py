@@ -96,7 +96,7 @@ def _chunk_twice_compiles(trainer, state):
 
 def test_resumed_and_warm_started_chunks_compile_once(trained, tmp_path):
   """Placed states (runner.placed) run on the fresh state's program: the GPU runs of sessions
-  45-46 compiled the chunk twice after a warm start (a second chunk of 20-22 s)."""
+  41-46 compiled the chunk twice after a warm start (a second chunk of 19-22 s)."""
   _, run_state, path, _ = trained
   fresh = lambda: train_lib.make_train(TINY, PointMass(episode_length=8))
   trainer = fresh()
