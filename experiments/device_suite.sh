@@ -88,6 +88,7 @@ study_sweep() {
   timeout "$1" python3 experiments/run_sweep.py --sweep=${STUDY:-scheduling:lift} \
     --seeds=${STUDY_SEEDS:-1} --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
     --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
+    ${STUDY_ENVS:+--budget_num_envs=$STUDY_ENVS} \
     --extra_flag=--stop_after_s="$2" --extra_flag=--save_replay=false \
     --extra_flag=--progress=false ${STUDY_POPULATION:+--population} \
     ${STUDY_CARRIED:+--carried_root="$STUDY_CARRIED"} \
@@ -299,6 +300,8 @@ run_stage() {
     study)
       # $STUDY_FLAGS: more train_agent flags for every run (e.g. "--eval_every_chunks=6"; since
       # session 11 train_agent's default is the 32 updates per iteration lift learned with).
+      # $STUDY_ENVS: parallel envs per run in place of the sweep's (wide acting: STUDY_ENVS=1024
+      # STUDY_FLAGS=--override=unroll_length=4; a slice's runs share one shape, so a new root).
       # A slice of the paper's studies ($STUDY, e.g. scheduling:lift or inputs:lift:small) with
       # $STUDY_SEEDS seeds, $STUDY_PARALLEL runs at once, each $STUDY_STEPS env steps or
       # $STUDY_RUN_S seconds (an unfinished run resumes in a later call on the same machine;

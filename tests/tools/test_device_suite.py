@@ -182,7 +182,7 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   proc = _suite(tmp_path, runs, tmp_path / "out", "study", STUDY="aux_tasks:lift:small",
                 LINK_beta_vae_disentangled="rep_beta_vae_disentangled_beta4",
                 STUDY_FLAGS="--override=updates_per_iteration=32 --eval_every_chunks=5",
-                PATH="%s:%s" % (bindir, os.environ["PATH"]))
+                STUDY_ENVS="1024", PATH="%s:%s" % (bindir, os.environ["PATH"]))
   assert proc.returncode == 0, proc.stdout + proc.stderr
   links = runs / "representations"
   assert os.readlink(links / "beta_vae_disentangled") == "../rep_beta_vae_disentangled_beta4"
@@ -194,6 +194,7 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   assert len(sweep_call) == 1
   assert ("--extra_flag=--override=updates_per_iteration=32 --extra_flag=--eval_every_chunks=5"
           in sweep_call[0])
+  assert "--budget_num_envs=1024" in sweep_call[0].split()
   # The embedding ranges the slice's generated tasks need and lack (run_sweep.py
   # --missing_ranges), each computed once: not MONet's (there) nor the Transporter's (no
   # checkpoint), the untrained models' too.
