@@ -103,7 +103,9 @@ def main(argv):
   workdirs = list(FLAGS.workdirs)
   labels = list(FLAGS.labels) or [run_label(w) for w in workdirs]
   if len(labels) != len(workdirs):
-    raise app.UsageError("--labels needs one label per workdir")
+    raise app.UsageError("--labels needs one label per workdir: %d labels for %d workdirs (the "
+                         "list is comma-separated, so a label cannot hold a comma)"
+                         % (len(labels), len(workdirs)))
   for w in workdirs:
     if not os.path.isdir(w):
       raise app.UsageError("%s is not a directory" % w)
@@ -120,7 +122,8 @@ def main(argv):
 
 if __name__ == "__main__":
   flags.DEFINE_list("workdirs", None, "train_agent workdirs (comma-separated)", required=True)
-  flags.DEFINE_list("labels", [], "one label per workdir (default: task and inputs)")
+  flags.DEFINE_list("labels", [], "one label per workdir, comma-separated (default: task and "
+                    "inputs)")
   flags.DEFINE_string("out", "docs/figures/agents", "output path without extension")
   flags.DEFINE_string("title", "", "figure title")
   app.run(main)
