@@ -29,6 +29,11 @@ flags.DEFINE_integer("num_envs", 64, "evaluation episodes per task")
 flags.DEFINE_bool("all_tasks", True, "evaluate every task's policy, not only the main one")
 flags.DEFINE_integer("seed", 1, "evaluation seed")
 flags.DEFINE_string("gif", "", "write a GIF of one main-task episode here (needs cameras)")
+flags.DEFINE_list("gif_cameras", [], "the GIF's cameras, side by side (e.g. front_left,"
+                  "front_right,back_left), for a run whose policy sees no images (default: the "
+                  "run's, front_left)")
+flags.DEFINE_integer("gif_image_size", 0, "the GIF's image size in pixels, for a run whose policy "
+                     "sees no images (0: the run's, 64)")
 flags.DEFINE_string("output", "", "JSON output path (default <workdir>/eval_<steps>.json)")
 flags.DEFINE_bool("sample_actions", False,
                   "draw actions from the policy (as in training) instead of its mean")
@@ -84,7 +89,8 @@ def main(argv):
                               scheduled=FLAGS.scheduled, trace_envs=FLAGS.trace_envs,
                               env_overrides=FLAGS.env_override,
                               max_envs_per_call=FLAGS.max_envs_per_call,
-                              schedule=FLAGS.schedule)
+                              schedule=FLAGS.schedule, gif_cameras=FLAGS.gif_cameras,
+                              gif_image_size=FLAGS.gif_image_size)
   if FLAGS.plot:
     plot_success_by_step(out, FLAGS.plot)
     out["plot"] = FLAGS.plot

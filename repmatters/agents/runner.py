@@ -414,7 +414,8 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
                    trace_envs: int = 0,
                    env_overrides: Optional[Sequence[str]] = None,
                    max_envs_per_call: int = 0,
-                   schedule: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+                   schedule: Optional[Sequence[str]] = None,
+                   gif_cameras: Sequence[str] = (), gif_image_size: int = 0) -> Dict[str, Any]:
   """Greedy (or, with sample_actions, stochastic) evaluation of the newest checkpoint of a
   workdir; writes JSON (and a GIF). With `scheduled`, the main task's episodes run the
   intentions the checkpoint's SAC-Q table rates best, segment by segment (train.make_train's
@@ -423,7 +424,9 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   plan instead, with any scheduler (what would the agent do if its scheduler chose so?).
   env_overrides (name=value) set or replace the sim settings the run trained with; the others
   stay. max_envs_per_call: envs per jitted call (0: 16 on the CPU, where larger batches
-  deadlock, chunked_eval.py; all at once elsewhere; < 0: all at once everywhere)."""
+  deadlock, chunked_eval.py; all at once elsewhere; < 0: all at once everywhere).
+  gif_cameras / gif_image_size: the GIF's cameras and size in place of the spec's, for a policy
+  that sees no images (state inputs, handcrafted tasks), whose actions they cannot change."""
   if num_envs < 1:
     raise ValueError("num_envs=%d must be >= 1 (evaluation episodes per task)" % num_envs)
   if not 0 <= trace_envs <= num_envs:
@@ -436,6 +439,8 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
     raise FileNotFoundError("no %s in %s" % (experiment.SPEC_FILE, workdir))
   if env_overrides is not None:
     spec = experiment.with_env_overrides(spec, list(env_overrides))
+  if gif_cameras or gif_image_size:
+    spec = _gif_view(spec, gif_path, gif_cameras, gif_image_size, workdir)
   want_frames = bool(gif_path)
   config, env, inputs = experiment.build(
       spec, with_cameras=experiment.needs_cameras(spec) or want_frames)
@@ -516,6 +521,24 @@ def write_trace(trace: Dict[str, np.ndarray], path: str) -> None:
       for e in range(n):
         row = [t, e] + [float(trace[k][t, e]) for k in scalars] + list(actions[t, e])
         f.write(",".join("%d" % v if i < 2 else "%.5g" % v for i, v in enumerate(row)) + "\n")
+
+
+def _gif_view(spec: experiment.Spec, gif_path: Optional[str], cameras: Sequence[str],
+              image_size: int, workdir: str) -> experiment.Spec:
+  """`spec` rendering the GIF's cameras at its size; ValueError where that would change what
+  the policy sees, or where there is no GIF to draw."""
+  if not gif_path:
+    raise ValueError("gif_cameras / gif_image_size set the GIF's view: give a GIF path too")
+  if experiment.needs_cameras(spec):
+    raise ValueError("%s's policy sees its cameras' images (inputs %s, aux tasks %s): other "
+                     "cameras or sizes would change what it acts on, so its GIF shows its own"
+                     % (workdir, spec.inputs, spec.aux_tasks))
+  if cameras and spec.task == "point_mass":
+    raise ValueError("point_mass has one view and no cameras to choose")
+  if image_size < 0:
+    raise ValueError("gif_image_size=%d must be > 0 (0: the run's)" % image_size)
+  return dataclasses.replace(spec, cameras=list(cameras) or list(spec.cameras),
+                             image_size=image_size or spec.image_size)
 
 
 def write_gif(frames: np.ndarray, path: str, fps: int = 20) -> None:

@@ -91,14 +91,20 @@ def test_train_checkpoint_resume_evaluate(tmp_path):
     assert task["success_by_step"][-1] == task["success"]
   assert os.path.getsize(gif) > 0
 
-  # The same checkpoint run as SAC-Q acts: intentions from its table, one sequence per env.
+  # The same checkpoint run as SAC-Q acts: intentions from its table, one sequence per env;
+  # its GIF at another size (the policy sees no images, so the view may change).
   plot = str(tmp_path / "success_by_step.png")
+  big_gif = str(tmp_path / "rollout_24px.gif")
   _run(["experiments/evaluate.py", "--workdir=" + workdir, "--num_envs=4", "--scheduled",
-        "--output=" + out_json, "--plot=" + plot], cache)
+        "--output=" + out_json, "--plot=" + plot, "--gif=" + big_gif, "--gif_image_size=24"],
+       cache)
   with open(out_json) as f:
     result = json.load(f)
   assert result["intentions"] == "scheduled" and set(result["tasks"]) == {"reach"}
   assert os.path.getsize(plot) > 0
+  from PIL import Image  # pylint: disable=import-outside-toplevel
+  with Image.open(big_gif) as im:
+    assert im.size == (24, 24) and im.n_frames == 16
   assert sum(result["scheduled_sequences"].values()) == 4
   for sequence in result["scheduled_sequences"]:
     assert len(sequence.split(" > ")) == 4  # 16 steps in segments of 4

@@ -3,7 +3,10 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
+from repmatters.agents import experiment
+from repmatters.agents import runner
 from repmatters.agents import train as train_lib
 from repmatters.agents.config import Config
 from repmatters.agents.point_mass import PointMass
@@ -178,3 +181,22 @@ def test_trace_needs_privileged_state():
     assert "privileged" in str(e)
   else:
     raise AssertionError("a trace of an env without privileged state ran")
+
+
+def test_a_gif_of_other_cameras_only_for_a_policy_that_sees_no_images(tmp_path):
+  """--gif_cameras / --gif_image_size: refused, before anything loads, where the policy's
+  inputs would change (pixels, a representation) or no GIF is asked for."""
+  for name, spec in [("pixels", experiment.Spec(task="lift", inputs="pixels")),
+                     ("monet", experiment.Spec(task="lift", inputs="monet")),
+                     ("aux", experiment.Spec(task="lift", aux_tasks="monet"))]:
+    experiment.write_spec(str(tmp_path / name), spec)
+    with pytest.raises(ValueError, match="sees its cameras' images"):
+      runner.run_evaluation(str(tmp_path / name), gif_path=str(tmp_path / "x.gif"),
+                            gif_image_size=128)
+  experiment.write_spec(str(tmp_path / "state"), experiment.Spec(task="lift"))
+  with pytest.raises(ValueError, match="give a GIF path"):
+    runner.run_evaluation(str(tmp_path / "state"), gif_cameras=["front_right"])
+  experiment.write_spec(str(tmp_path / "pm"), experiment.Spec(task="point_mass"))
+  with pytest.raises(ValueError, match="no cameras to choose"):
+    runner.run_evaluation(str(tmp_path / "pm"), gif_path=str(tmp_path / "x.gif"),
+                          gif_cameras=["front_left"])
