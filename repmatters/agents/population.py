@@ -65,4 +65,4 @@ def stack_states(population: train_lib.Trainer,
       lambda *xs: jnp.concatenate(xs) if _is_world_leaf(xs[0], n) else xs[0],
       *[s.env_state for s in states])
   rest = jax.tree.map(lambda *xs: jnp.stack(xs), *[s.replace(env_state=None) for s in states])
-  return jax.device_put(rest.replace(env_state=env_state), jax.devices()[0])
+  return train_lib.commit(rest.replace(env_state=env_state))

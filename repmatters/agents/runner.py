@@ -104,12 +104,11 @@ def _restore(checkpointer: Checkpointer, trainer, key) -> Tuple[Any, Dict[str, A
 
 def placed(state: Any, num_devices: int) -> Any:
   """A restored or warm-started state on the run's devices and committed there, as
-  `trainer.init`'s is, so that `trainer.chunk` compiles once. Arrays made on the host (a warm
-  start's leaves, an empty replay) are uncommitted: the first chunk then compiles for them and
-  the second again for its own committed output (19-22 s on the H100 and H200, sessions 41-46)."""
+  `trainer.init`'s is (train.commit), so that `trainer.chunk` compiles once: a warm start's
+  leaves and a replay-less checkpoint's empty buffer are made on the host."""
   if num_devices > 1:
     return sharding.shard_state(state, sharding.make_mesh(num_devices))
-  return jax.device_put(state, jax.devices()[0])
+  return train_lib.commit(state)
 
 
 def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],

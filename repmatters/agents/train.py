@@ -102,6 +102,14 @@ class Trainer:
     return self.steps_per_iteration * self.config.iterations_per_chunk
 
 
+def commit(tree: Any) -> Any:
+  """`tree` committed to the default device. Every state that enters `chunk` is (the fresh one,
+  restored checkpoints, warm starts, stacked populations), so that `chunk` compiles once: an
+  uncommitted input (arrays made on the host) compiles a program of its own, and its committed
+  output then a second one (19-22 s on the H100 and H200, sessions 41-46)."""
+  return jax.device_put(tree, jax.devices()[0])
+
+
 def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
                mesh: Optional[jax.sharding.Mesh] = None, members: int = 0) -> Trainer:
   """Builds the jitted training program of `config` on a single (unbatched) env.
@@ -450,8 +458,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   def committed_init(key):
     if members and key.shape[0] != members:
       raise ValueError("population of %d members got %d keys" % (members, key.shape[0]))
-    # Commit to the device, as restored checkpoints are, so `chunk` compiles once for both.
-    return jax.device_put(jit_init(key), jax.devices()[0])
+    return commit(jit_init(key))
 
   static = ("num_envs_per_task", "tasks", "record_frames", "sample_actions", "trace_envs",
             "unscheduled_too")
