@@ -64,6 +64,10 @@ class Config:
   # = 32 sampled transitions per env step at 256 envs. Nothing has been measured to learn at 8.
   updates_per_iteration: int = 32
   iterations_per_chunk: int = 20  # iterations per jitted call (the host checkpoints in between).
+  # Worlds whose frames a frozen representation embeds at once when acting (embedding inputs and
+  # generated tasks); more run as a scan of such batches. Bounds the encoder's memory: MONet
+  # inputs at 1,024 envs peaked at 12.0 GiB against 3.4 GiB at 256 (H100, session 47). 0: all.
+  encode_batch_size: int = 256
 
   # Scheduler: 'uniform' (SAC-U), 'sacq' or 'sacq_improved'.
   scheduler: str = "sacq_improved"
@@ -93,7 +97,7 @@ class Config:
     for name in _AT_LEAST_ONE:
       if getattr(self, name) < 1:
         bad.append("%s=%r must be >= 1" % (name, getattr(self, name)))
-    for name in ("min_replay_steps", "updates_per_iteration"):
+    for name in ("min_replay_steps", "updates_per_iteration", "encode_batch_size"):
       if getattr(self, name) < 0:
         bad.append("%s=%r must be >= 0" % (name, getattr(self, name)))
     for name in _POSITIVE:

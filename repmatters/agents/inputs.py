@@ -33,9 +33,31 @@ class RepresentationNotReady(RuntimeError):
 
 @dataclasses.dataclass(frozen=True)
 class TaskSet:
+  """K named tasks; `rewards(state)` gives their rewards for one stepped env state. Tasks on a
+  frozen representation also give the split `rewards(state) = from_embedding(embed(state.obs),
+  state)`, so a trainer can embed many worlds' frames in bounded batches (`map_worlds`)."""
   names: Tuple[str, ...]
   main_task: int  # index into names
   rewards: Callable[[Any], jax.Array]  # one stepped env State -> f32[K]
+  embed: Optional[EmbedFn] = None  # one env observation -> f32[D]
+  from_embedding: Optional[Callable[[jax.Array, Any], jax.Array]] = None  # (f32[D], State) -> f32[K]
+
+
+def map_worlds(fn: Callable, batch_size: int) -> Callable:
+  """fn of one world -> fn of [W, ...] worlds (every leaf's leading axis), applied to at most
+  `batch_size` worlds at once: a scan of vmapped batches where W exceeds it, a plain vmap
+  otherwise (and for batch_size 0). Bounds the memory of an encoder run on every world."""
+  vmapped = jax.vmap(fn)
+  if batch_size <= 0:
+    return vmapped
+
+  def apply(*xs):
+    worlds = jax.tree.leaves(xs)[0].shape[0]
+    if worlds <= batch_size:
+      return vmapped(*xs)
+    return jax.lax.map(lambda x: fn(*x), xs, batch_size=batch_size)
+
+  return apply
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,6 +65,21 @@ class AgentInputs:
   observe: Callable[[Observation], Observation]
   tasks: TaskSet
   decode: Optional[Callable[[Observation], Observation]] = None  # stored -> network obs
+  observe_encodes: bool = False  # observe runs a frozen representation (inputs 'embedding').
+
+  def observe_worlds(self, batch_size: int) -> Callable[[Observation], Observation]:
+    """observe over [W] worlds' observations; a representation's encoder sees at most
+    `batch_size` of them at once."""
+    return map_worlds(self.observe, batch_size if self.observe_encodes else 0)
+
+  def task_rewards_worlds(self, batch_size: int) -> Callable[[Any], jax.Array]:
+    """task_rewards over [W] stepped worlds -> f32[W, K]; tasks on a representation embed at
+    most `batch_size` worlds' frames at once."""
+    tasks = self.tasks
+    if tasks.embed is None or tasks.from_embedding is None:
+      return jax.vmap(tasks.rewards)
+    embed = map_worlds(tasks.embed, batch_size)
+    return lambda state: jax.vmap(tasks.from_embedding)(embed(state.obs), state)
 
   def network_obs(self, obs: Observation, batch_dims: int = 0) -> Observation:
     """What the networks read of stored observations with `batch_dims` leading axes."""
@@ -97,15 +134,17 @@ def feature_control_tasks(env, embed: EmbedFn, z_min: Sequence[float], z_max: Se
     names += ["%s%d_max" % (prefix, i), "%s%d_min" % (prefix, i)]
   main_index = tuple(env.task_names).index(env.main_task)
 
-  def rewards(state):
-    z = jnp.clip(embed(state.obs)[keep_idx], lo, hi)
+  def from_embedding(z, state):  # z: f32[D] of state.obs
+    z = jnp.clip(z[keep_idx], lo, hi)
     span = hi - lo
     r_max = 1.0 - (hi - z) / span
     r_min = 1.0 - (z - lo) / span
     aux = jnp.stack([r_max, r_min], axis=-1).reshape(-1)
     return jnp.concatenate([state.rewards[main_index][None].astype(jnp.float32), aux])
 
-  return TaskSet(names=tuple(names), main_task=0, rewards=rewards)
+  return TaskSet(names=tuple(names), main_task=0,
+                 rewards=lambda state: from_embedding(embed(state.obs), state),
+                 embed=embed, from_embedding=from_embedding)
 
 
 def make_observe(config: Config, embed: Optional[EmbedFn] = None,
@@ -160,7 +199,8 @@ def make_inputs(config: Config, env, embed: Optional[EmbedFn] = None,
   stores_qpos = config.inputs == "pixels" and getattr(env, "observe_qpos", False)
   return AgentInputs(observe=make_observe(config, embed, stores_qpos),
                      tasks=tasks if tasks is not None else handcrafted_tasks(env),
-                     decode=make_pixel_decoder(env) if stores_qpos else None)
+                     decode=make_pixel_decoder(env) if stores_qpos else None,
+                     observe_encodes=config.inputs == "embedding")
 
 
 def load_representation(name: str, directory: str, size: Optional[int] = None,
