@@ -136,8 +136,11 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   num_envs = config.num_envs
   learner = learner_lib.make_learner(config, num_tasks, action_size)
   scheduler = schedulers.make_scheduler(config, num_tasks, inputs.main_task, episode_length)
-  observe = inputs.observe_worlds(config.encode_batch_size)  # [W] obs -> [W] stored obs
-  task_rewards = inputs.task_rewards_worlds(config.encode_batch_size)  # [W] states -> [W, K]
+  # A representation embeds at most encode_batch_size worlds at once. Not across a mesh: the
+  # batches' scan would run over the sharded world axis (each step on one device's worlds).
+  encode_batch = config.encode_batch_size if mesh is None or mesh.size == 1 else 0
+  observe = inputs.observe_worlds(encode_batch)  # [W] obs -> [W] stored obs
+  task_rewards = inputs.task_rewards_worlds(encode_batch)  # [W] states -> [W, K]
   env_reset = jax.vmap(env.reset)
   env_step_fn = jax.vmap(env.step)
   sequence_steps = config.sequence_length + 1
