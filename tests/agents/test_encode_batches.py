@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from repmatters import representations
 from repmatters.agents import train as train_lib
@@ -69,17 +70,26 @@ def test_generated_task_rewards_in_batches_match_one_world_at_a_time():
     np.testing.assert_allclose(inputs.task_rewards_worlds(batch_size)(states), by_hand, rtol=1e-6)
 
 
-def test_a_trainer_with_batched_encoding_traces_and_rejects_a_negative_batch():
+def test_a_trainer_with_batched_encoding_trains_as_one_that_encodes_all_at_once():
   env = PointMass(episode_length=8, image_size=8)
-  config = TINY.replace(inputs="embedding", encode_batch_size=4)
-  trainer = train_lib.make_train(config, env, make_inputs(config, env, embed=_embed))
-  abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
-  new_state, _ = jax.eval_shape(trainer.chunk, abstract)
-  assert abstract.replay.data["obs"]["embedding"].shape[1:] == (6, 6)
-  assert jax.tree.structure(new_state) == jax.tree.structure(abstract)
-  try:
-    config.replace(encode_batch_size=-1).validate()
-  except ValueError as e:
-    assert "encode_batch_size=-1 must be >= 0" in str(e)
-  else:
-    raise AssertionError("a negative encode_batch_size was accepted")
+  states = []
+  for batch_size in (4, 0):
+    # Six iterations of 2 steps per env: the learner starts once 9 (a sequence) are stored.
+    config = TINY.replace(inputs="embedding", encode_batch_size=batch_size, iterations_per_chunk=6)
+    trainer = train_lib.make_train(config, env, make_inputs(config, env, embed=_embed))
+    state, _ = trainer.chunk(trainer.init(jax.random.PRNGKey(0)))
+    states.append(state)
+    assert int(np.asarray(state.env_steps)) == 72
+  batched, whole = states
+  assert batched.replay.data["obs"]["embedding"].shape[1:] == (6, 6)
+  np.testing.assert_allclose(batched.replay.data["obs"]["embedding"],
+                             whole.replay.data["obs"]["embedding"], rtol=1e-6)
+  # The learner updated on the same data: its state (params, duals, optimiser) agrees.
+  assert int(np.asarray(batched.learner.num_updates)) > 0
+  jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6),
+               batched.learner, whole.learner)
+
+
+def test_a_negative_encode_batch_size_is_refused():
+  with pytest.raises(ValueError, match="encode_batch_size=-1 must be >= 0"):
+    TINY.replace(encode_batch_size=-1).validate()
