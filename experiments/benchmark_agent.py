@@ -98,6 +98,8 @@ def measure(trainer, size: int, chunks: int, seed: int = 0) -> dict:
           "updates_per_s": size * updates / seconds,
           "timed_chunks": chunks, "timed_s": seconds, "warmup_chunks": warmup,
           "compile_s": compile_s, "peak_gpu_memory_gib": device_memory.peak_gib(),
+          "xla_pool_gib": device_memory.pool_gib(),
+          "process_gpu_memory_gib": device_memory.process_gib(),
           "device": jax.devices()[0].device_kind}
 
 
@@ -116,9 +118,9 @@ def main(_):
   specs = [spec] if not shapes else [
       dataclasses.replace(spec, num_envs=n, overrides=list(spec.overrides) + [
           "unroll_length=%d" % u]) for n, u in shapes]
-  print("%9s %9s %14s %18s %12s %18s %10s %8s %8s" % (
+  print("%9s %9s %14s %18s %12s %18s %10s %8s %9s %8s" % (
       "num_seeds", "envs x U", "env-steps/s", "per member", "updates/s", "per member",
-      "compile s", "GiB", "physics"))
+      "compile s", "GiB", "proc GiB", "physics"))
   for spec in specs:
     config, env, inputs = experiment.build(spec)
     trainer = train_lib.make_train(config, env, inputs)
@@ -130,11 +132,12 @@ def main(_):
                unroll_length=config.unroll_length,
                physics=getattr(trainer.env, "impl", None),
                steps_per_chunk=trainer.steps_per_chunk)
-      mem = r["peak_gpu_memory_gib"]
-      print("%9d %9s %14.0f %18.0f %12.1f %18.1f %10.1f %8s %8s" % (
+      mem, proc = r["peak_gpu_memory_gib"], r["process_gpu_memory_gib"]
+      print("%9d %9s %14.0f %18.0f %12.1f %18.1f %10.1f %8s %9s %8s" % (
           size, shape, r["env_steps_per_s"], r["env_steps_per_s_per_member"],
           r["updates_per_s"], r["updates_per_s_per_member"], r["compile_s"],
-          "-" if mem is None else "%.1f" % mem, r["physics"] or "-"))
+          "-" if mem is None else "%.1f" % mem, "-" if proc is None else "%.1f" % proc,
+          r["physics"] or "-"))
       if _JSON.value:
         with open(_JSON.value, "a") as f:
           f.write(json.dumps(r) + "\n")
