@@ -28,7 +28,8 @@
 # carries them back skips the compiles (minutes on a fresh machine: session 5, H100, the lift
 # program's first two chunks after a resume took 181 s instead of about 22 s).
 # Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION; MPS=1
-# starts CUDA MPS for the visit (quit on exit).
+# starts CUDA MPS for the visit (quit on exit); GPU_MONITOR_S=N samples the GPU's memory every N s
+# into $OUT/gpu_memory.txt.
 # An item "agents+reps" of $STAGES runs those stages at once (start MPS with MPS=1).
 # Run on the GPU machine after `source .device/prelude.sh` (see BUILD_NOTES.md). Writes $OUT/*.
 set -uo pipefail
@@ -55,12 +56,30 @@ if [ -f "$kernels/.unpacked" ]; then
   (cd "$kernels" && tar cf - --exclude=.unpacked .) | tar xf - -C "$WARP_CACHE_PATH" --skip-old-files \
     && echo "warp kernels built ahead of time: $(find "$kernels" -mindepth 2 -maxdepth 2 -type d | wc -l) modules in $WARP_CACHE_PATH"
 fi
+# GPU_MONITOR_S=N: the GPU's memory in use and each process's share (nvidia-smi) into
+# $OUT/gpu_memory.txt now and every N s of the visit, to see what ran out when jobs fail
+# (session 48: seven study jobs ran out of an H100's memory in their first 30 s).
+gpu_memory_sample() {
+  echo "$(date -u +%T) $(nvidia-smi --query-gpu=memory.used --format=csv,noheader 2>&1 | head -1) |" \
+    "$(nvidia-smi --query-compute-apps=pid,used_memory --format=csv,noheader 2>&1 | tr '\n' ';')"
+}
+monitor_pid=""
+if [ -n "${GPU_MONITOR_S:-}" ]; then
+  gpu_memory_sample >> "$OUT/gpu_memory.txt"
+  ( while sleep "$GPU_MONITOR_S"; do gpu_memory_sample; done ) >> "$OUT/gpu_memory.txt" 2>&1 &
+  monitor_pid=$!
+fi
+mps_started=0
 if [ "${MPS:-0}" = 1 ]; then   # CUDA MPS: concurrent processes share the GPU's SMs
   export CUDA_MPS_PIPE_DIRECTORY=/tmp/mps_pipe CUDA_MPS_LOG_DIRECTORY=/tmp/mps_log
   mkdir -p "$CUDA_MPS_PIPE_DIRECTORY" "$CUDA_MPS_LOG_DIRECTORY"
-  nvidia-cuda-mps-control -d && echo "MPS on"
-  trap 'echo quit | nvidia-cuda-mps-control' EXIT
+  nvidia-cuda-mps-control -d && echo "MPS on" && mps_started=1
 fi
+on_exit() {
+  [ -z "$monitor_pid" ] || kill "$monitor_pid" 2> /dev/null
+  [ "$mps_started" = 0 ] || echo quit | nvidia-cuda-mps-control
+}
+trap on_exit EXIT
 # A $REP_MODELS item "model[:flag=value[,flag=value]]" -> its workdir name under $RUNS and flags.
 rep_workdir() { local opts=""; [[ $1 == *:* ]] && opts=_$(echo "${1#*:}" | tr -d '=.' | tr ',' '_')
                 echo "rep_${1%%:*}$opts"; }
@@ -78,6 +97,17 @@ range_job() {
   XLA_PYTHON_CLIENT_MEM_FRACTION=${RANGE_MEM_FRACTION:-0.2} timeout ${RANGE_TIMEOUT:-150} \
     python3 experiments/embedding_range.py --model="$1" --size="$2" --representation_dir="$3" \
     --dataset_dir="$RUNS/dataset" --num_batches=${RANGE_BATCHES:-40} >> "$log" 2>&1
+}
+# Waits up to $1 s until no process holds GPU memory (nvidia-smi), and says what is left.
+wait_gpu_idle() {
+  command -v nvidia-smi > /dev/null || return 0
+  local i apps
+  for ((i = 0; i < $1; i++)); do
+    apps=$(nvidia-smi --query-compute-apps=pid,used_memory --format=csv,noheader 2>/dev/null)
+    [ -z "$apps" ] && break
+    sleep 1
+  done
+  echo "GPU memory in use after ${i} s: $(nvidia-smi --query-gpu=memory.used --format=csv,noheader | head -1)${apps:+ (still held: $(echo "$apps" | tr '\n' ';'))}"
 }
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 # The study stage's sweep under `timeout $1`, each job stopping itself after $2 s, logged to $3.
@@ -357,8 +387,10 @@ run_stage() {
          grep -q -E "^sweep .* [1-9][0-9]* failed" "$RUNS/study.log" && \
          [ "$left" -ge "${STUDY_MPS_RETRY_S:-120}" ] && [ "$run_left" -ge "${STUDY_MPS_RETRY_S:-120}" ]; then
         echo "study: jobs failed under MPS; MPS off, the sweep again for its last $left s"
-        echo quit | nvidia-cuda-mps-control; MPS=0
+        echo quit | nvidia-cuda-mps-control; MPS=0 mps_started=0
         unset CUDA_MPS_PIPE_DIRECTORY CUDA_MPS_LOG_DIRECTORY
+        # The failed jobs' memory must be free before the rerun starts (up to 30 s).
+        wait_gpu_idle 30
         study_sweep "$left" "$run_left" "$RUNS/study_no_mps.log"
         echo "run_sweep (no MPS) rc=$?"; tail -20 "$RUNS/study_no_mps.log"
       fi

@@ -507,6 +507,32 @@ def test_pack_exports_the_agents_warm_starts_at_once(tmp_path):
   assert {"warm_starts/agent_stack.npz", "warm_starts/agent_push.npz"} <= names, names
 
 
+def _stand_in_nvidia_smi(tmp_path, busy_queries: int = 1000):
+  """An nvidia-smi in tmp_path/bin: 12345 MiB in use; process 4573 holds 8190 MiB for the first
+  `busy_queries` per-process queries, then none."""
+  count = tmp_path / "smi_queries"
+  (tmp_path / "bin" / "nvidia-smi").write_text(
+      '#!/bin/sh\ncase "$*" in\n'
+      '  *query-gpu*) echo "12345 MiB";;\n'
+      '  *query-compute-apps*) n=$(cat "%s" 2>/dev/null || echo 0); echo $((n + 1)) > "%s"\n'
+      '    [ "$n" -lt %d ] && echo "4573, 8190 MiB";;\n'
+      'esac\n' % (count, count, busy_queries))
+  (tmp_path / "bin" / "nvidia-smi").chmod(0o755)
+
+
+def test_the_gpu_memory_monitor_samples_the_visit_and_stops_with_it(tmp_path):
+  path = _stand_in_python(tmp_path, "sleep 2")
+  _stand_in_nvidia_smi(tmp_path)
+  out = tmp_path / "out"
+  proc = _suite(tmp_path, tmp_path / "visit", out, "popbench", PATH=path, GPU_MONITOR_S="1")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  lines = (out / "gpu_memory.txt").read_text().splitlines()
+  assert len(lines) >= 2, lines  # one at the start, more while the stand-in job runs
+  assert all(line.endswith("12345 MiB | 4573, 8190 MiB;") for line in lines), lines
+  time.sleep(2.5)  # the monitor stopped with the suite: no sample after it
+  assert len((out / "gpu_memory.txt").read_text().splitlines()) == len(lines)
+
+
 def _sweep_calls(tmp_path):
   return [line for line in (tmp_path / "calls").read_text().splitlines() if "run_sweep.py" in line
           and "--missing_ranges" not in line]
@@ -527,10 +553,13 @@ def test_a_study_whose_jobs_fail_under_mps_goes_on_without_it(tmp_path):
   (bin_dir / "nvidia-cuda-mps-control").write_text(
       '#!/bin/sh\necho "mps-control $* $(cat 2>/dev/null | head -c 20)" >> "%s"\n' % calls)
   (bin_dir / "nvidia-cuda-mps-control").chmod(0o755)
+  # The failed jobs still hold GPU memory for the first two queries after MPS quits.
+  _stand_in_nvidia_smi(tmp_path, busy_queries=2)
   runs = tmp_path / "visit"
   proc = _suite(tmp_path, runs, tmp_path / "out", "study", MPS="1", PATH=path,
                 STUDY="inputs:lift:small", STUDY_TIMEOUT="500", STUDY_RUN_S="450")
   assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert "GPU memory in use after 2 s: 12345 MiB" in proc.stdout
   sweeps = _sweep_calls(tmp_path)
   assert len(sweeps) == 2, sweeps
   assert sweeps[0].startswith("MPS=/tmp/mps_pipe ") and "--stop_after_s=450" in sweeps[0]
