@@ -389,8 +389,11 @@ run_stage() {
         echo "study: jobs failed under MPS; MPS off, the sweep again for its last $left s"
         echo quit | nvidia-cuda-mps-control; MPS=0 mps_started=0
         unset CUDA_MPS_PIPE_DIRECTORY CUDA_MPS_LOG_DIRECTORY
-        # The failed jobs' memory must be free before the rerun starts (up to 30 s).
+        # The failed jobs' memory must be free before the rerun starts (up to 30 s, taken from
+        # the rerun's time).
+        local waited_from=$SECONDS
         wait_gpu_idle 30
+        left=$((left - (SECONDS - waited_from))) run_left=$((run_left - (SECONDS - waited_from)))
         study_sweep "$left" "$run_left" "$RUNS/study_no_mps.log"
         echo "run_sweep (no MPS) rc=$?"; tail -20 "$RUNS/study_no_mps.log"
       fi

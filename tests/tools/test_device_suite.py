@@ -564,10 +564,10 @@ def test_a_study_whose_jobs_fail_under_mps_goes_on_without_it(tmp_path):
   assert len(sweeps) == 2, sweeps
   assert sweeps[0].startswith("MPS=/tmp/mps_pipe ") and "--stop_after_s=450" in sweeps[0]
   # The second run: MPS stopped first, no MPS pipe, the jobs' own stop and the timeout shortened
-  # by the seconds the first took (none here, beyond rounding).
+  # by the seconds the first took (none here, beyond rounding) and the 2 s waited for the memory.
   assert sweeps[1].startswith("MPS=off ")
   stop_s = int(sweeps[1].split("--stop_after_s=")[1].split()[0])
-  assert 445 <= stop_s <= 450, sweeps[1]
+  assert 443 <= stop_s <= 448, sweeps[1]
   lines = calls.read_text().splitlines()
   quit_at = lines.index(next(l for l in lines if l.startswith("mps-control") and "quit" in l))
   assert lines.index(sweeps[1]) > quit_at
