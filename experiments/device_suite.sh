@@ -59,9 +59,11 @@ fi
 # GPU_MONITOR_S=N: the GPU's memory in use and each process's share (nvidia-smi) into
 # $OUT/gpu_memory.txt now and every N s of the visit, to see what ran out when jobs fail
 # (session 48: seven study jobs ran out of an H100's memory in their first 30 s).
+gpu_memory_used() { nvidia-smi --query-gpu=memory.used --format=csv,noheader 2>&1 | head -1; }
+gpu_memory_by_process() {   # "pid, N MiB" lines; nothing when no process holds GPU memory
+  nvidia-smi --query-compute-apps=pid,used_memory --format=csv,noheader; }
 gpu_memory_sample() {
-  echo "$(date -u +%T) $(nvidia-smi --query-gpu=memory.used --format=csv,noheader 2>&1 | head -1) |" \
-    "$(nvidia-smi --query-compute-apps=pid,used_memory --format=csv,noheader 2>&1 | tr '\n' ';')"
+  echo "$(date -u +%T) $(gpu_memory_used) | $(gpu_memory_by_process 2>&1 | tr '\n' ';')"
 }
 monitor_pid=""
 if [ -n "${GPU_MONITOR_S:-}" ]; then
@@ -103,11 +105,11 @@ wait_gpu_idle() {
   command -v nvidia-smi > /dev/null || return 0
   local i apps
   for ((i = 0; i < $1; i++)); do
-    apps=$(nvidia-smi --query-compute-apps=pid,used_memory --format=csv,noheader 2>/dev/null)
+    apps=$(gpu_memory_by_process 2>/dev/null)
     [ -z "$apps" ] && break
     sleep 1
   done
-  echo "GPU memory in use after ${i} s: $(nvidia-smi --query-gpu=memory.used --format=csv,noheader | head -1)${apps:+ (still held: $(echo "$apps" | tr '\n' ';'))}"
+  echo "GPU memory in use after ${i} s: $(gpu_memory_used)${apps:+ (still held: $(echo "$apps" | tr '\n' ';'))}"
 }
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
 # The study stage's sweep under `timeout $1`, each job stopping itself after $2 s, logged to $3.

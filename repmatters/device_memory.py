@@ -12,19 +12,22 @@ from typing import Optional
 import jax
 
 
+def _stat_gib(*names: str) -> Optional[float]:
+  """The first of XLA's memory statistics `names` that jax.devices()[0] reports, in GiB."""
+  stats = jax.devices()[0].memory_stats() or {}
+  value = next((stats[n] for n in names if n in stats), None)
+  return None if value is None else value / 2**30
+
+
 def peak_gib() -> Optional[float]:
   """Peak bytes in use on jax.devices()[0], in GiB; None where the backend does not report it."""
-  stats = jax.devices()[0].memory_stats() or {}
-  peak = stats.get("peak_bytes_in_use")
-  return None if peak is None else peak / 2**30
+  return _stat_gib("peak_bytes_in_use")
 
 
 def pool_gib() -> Optional[float]:
   """Bytes XLA's allocator holds from the driver on jax.devices()[0] (its pool, used or not),
   in GiB; None where the backend does not report it."""
-  stats = jax.devices()[0].memory_stats() or {}
-  pool = stats.get("pool_bytes", stats.get("bytes_reserved"))
-  return None if pool is None else pool / 2**30
+  return _stat_gib("pool_bytes", "bytes_reserved")
 
 
 def process_mib_from_csv(text: str, pid: int) -> Optional[float]:
