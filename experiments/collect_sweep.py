@@ -36,6 +36,16 @@ COPIED = ("experiment.json",)  # kept from the first visit
 REPLACED = ("warm_start.npz", "DONE")  # the newest visit's
 
 
+def _trained_steps(seed_dir: str) -> int:
+  """The env steps a carried run has trained: the last row of its chunk or episode log."""
+  steps = 0
+  for name in CSV_FILES:
+    _, rows = _read(os.path.join(seed_dir, name))
+    if rows:
+      steps = max(steps, int(float(rows[-1]["env_steps"])))
+  return steps
+
+
 def _read(path: str) -> Tuple[List[str], List[Dict[str, str]]]:
   if not os.path.isfile(path):
     return [], []
@@ -123,7 +133,7 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
           continue
         dst = os.path.join(into, sweep, run, seed)
         os.makedirs(dst, exist_ok=True)
-        _, before = _read(os.path.join(dst, "episodes.csv"))
+        before = _trained_steps(dst)
         added = {}
         for name in CSV_FILES:
           if os.path.isfile(os.path.join(src, name)):
@@ -135,9 +145,12 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
         for name in REPLACED:
           if os.path.isfile(os.path.join(src, name)):
             shutil.copy2(os.path.join(src, name), os.path.join(dst, name))
-        _, after = _read(os.path.join(dst, "episodes.csv"))
-        span = "%s -> %s env steps" % (before[-1]["env_steps"] if before else 0,
-                                        after[-1]["env_steps"] if after else 0)
+        after = _trained_steps(dst)
+        _, evals = _read(os.path.join(dst, "episodes.csv"))
+        evaluated = int(float(evals[-1]["env_steps"])) if evals else 0
+        span = "%d -> %d env steps" % (before, after)
+        if evaluated != after:
+          span += " (last evaluated at %d)" % evaluated
         warm = os.path.isfile(os.path.join(src, "warm_start.npz"))
         shown = shown_as + src[len(returned):] if shown_as else src
         line = "%s %s: %s; %s; warm start %s%s%s" % (

@@ -153,3 +153,21 @@ def test_a_returned_pack_is_read_whole_or_in_parts(tmp_path):
   # A sweep root is used as it is.
   with collect_sweep.sweep_root(str(visit / "sweeps")) as (root, shown_as):
     assert (root, shown_as) == (str(visit / "sweeps"), "")
+
+
+def test_the_visit_line_says_the_steps_trained_not_only_the_last_evaluation(tmp_path):
+  """A run stopped between evaluations trained past its last episodes.csv row; its chunk log
+  says how far, and the visit line gives both."""
+  visit = tmp_path / "visit"
+  seed = visit / "toy/run_a/seed_0"
+  _write(str(seed / "episodes.csv"), [(100, 1.0, 0), (200, 2.0, 1)])
+  _write(str(seed / "chunks.csv"), [(100, 1.0, 0), (200, 2.0, 0), (300, 3.0, 0)])
+  lines = []
+  assert collect_sweep.collect(str(visit), str(tmp_path / "into"), out=lines.append) == 1
+  assert "run_a/seed_0: 0 -> 300 env steps (last evaluated at 200)" in lines[0], lines
+  # The next visit goes on from 300.
+  _write(str(seed / "episodes.csv"), [(400, 4.0, 1)])
+  _write(str(seed / "chunks.csv"), [(400, 4.0, 0)])
+  lines = []
+  collect_sweep.collect(str(visit), str(tmp_path / "into"), out=lines.append)
+  assert "run_a/seed_0: 300 -> 400 env steps;" in lines[0], lines
