@@ -74,3 +74,19 @@ def test_a_tree_too_big_for_the_limit_is_refused(tmp_path):
   out = _bundle(project, tmp_path, CARRY_LIMIT_BYTES="900000")
   assert out.returncode == 1
   assert "leaves no room" in out.stderr
+
+
+def test_a_tree_that_leaves_no_room_for_device_is_refused(tmp_path):
+  """.device/ travels whole in the first call: the tree beside it must fit the limit too."""
+  project = _project(tmp_path, 300_000)
+  limit = 300_000 + 50_000 + 1_200_000   # room for parts, none for .device/ (100 kB) beside the tree
+  (project / ".device" / "whl.bin").write_bytes(b"\0" * 1_400_000)
+  out = _bundle(project, tmp_path, CARRY_LIMIT_BYTES=str(limit), CARRY_MARGIN_BYTES="0")
+  assert out.returncode == 1, out.stdout
+  assert "come to more than the carry limit" in out.stderr
+  # Where .device/ fits beside the tree but leaves no room for part 0, it travels alone.
+  (project / ".device" / "whl.bin").write_bytes(b"\0" * 1_000_000)
+  out = _bundle(project, tmp_path, CARRY_LIMIT_BYTES=str(limit), CARRY_MARGIN_BYTES="0")
+  assert out.returncode == 0, out.stderr
+  assert '(.device/ alone fills a call)' in out.stdout
+  assert 'call 1: carry [".device"]' in out.stdout.splitlines()

@@ -44,6 +44,11 @@ else
     echo "the tree ($tree bytes) leaves no room for the warp bundle under the carry limit" >&2
     exit 1
   fi
+  if [ $(( tree + device )) -gt "${CARRY_LIMIT_BYTES:-67108864}" ]; then
+    echo "the tree ($tree bytes) and .device/ ($device bytes) come to more than the carry limit" \
+         "in one call: take files out of the tree (git rm; history keeps them)" >&2
+    exit 1
+  fi
   first=$(( room - device ))   # part 0 beside .device/; none there when .device/ fills the call
   sizes=""; [ "$first" -ge 1000000 ] && sizes=$first || echo "(.device/ alone fills a call)"
   for _ in $(seq $(( size / room + 1 ))); do sizes="$sizes $room"; done
