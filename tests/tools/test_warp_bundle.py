@@ -79,8 +79,8 @@ def test_a_tree_too_big_for_the_limit_is_refused(tmp_path):
 def test_a_tree_that_leaves_no_room_for_device_is_refused(tmp_path):
   """.device/ travels whole in the first call: the tree beside it must fit the limit too."""
   project = _project(tmp_path, 300_000)
-  limit = 300_000 + 50_000 + 1_200_000   # room for parts, none for .device/ (100 kB) beside the tree
-  (project / ".device" / "whl.bin").write_bytes(b"\0" * 1_400_000)
+  limit = 300_000 + 50_000 + 1_200_000   # the tree (notes.bin, tools/) and about 1.2 MB of room
+  (project / ".device" / "whl.bin").write_bytes(b"\0" * 1_400_000)   # .device/ over that room
   out = _bundle(project, tmp_path, CARRY_LIMIT_BYTES=str(limit), CARRY_MARGIN_BYTES="0")
   assert out.returncode == 1, out.stdout
   assert "come to more than the carry limit" in out.stderr
