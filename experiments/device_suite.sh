@@ -118,7 +118,8 @@ wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc;
 study_sweep() {
   ${MEM_FRACTION:+env XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION} \
   timeout "$1" python3 experiments/run_sweep.py --sweep=${STUDY:-scheduling:lift} \
-    --seeds=${STUDY_SEEDS:-1} --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
+    --seeds=${STUDY_SEEDS:-1} ${STUDY_FIRST_SEED:+--first_seed=$STUDY_FIRST_SEED} \
+    --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
     --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
     ${STUDY_ENVS:+--budget_num_envs=$STUDY_ENVS} \
     --extra_flag=--stop_after_s="$2" --extra_flag=--save_replay=false \
@@ -335,7 +336,8 @@ run_stage() {
       # $STUDY_ENVS: parallel envs per run in place of the sweep's (wide acting: STUDY_ENVS=1024
       # STUDY_FLAGS=--override=unroll_length=4; a slice's runs share one shape, so a new root).
       # A slice of the paper's studies ($STUDY, e.g. scheduling:lift or inputs:lift:small) with
-      # $STUDY_SEEDS seeds, $STUDY_PARALLEL runs at once, each $STUDY_STEPS env steps or
+      # $STUDY_SEEDS seeds (from $STUDY_FIRST_SEED; STUDY_POPULATION=1: a run's seeds as one
+      # program), $STUDY_PARALLEL runs at once, each $STUDY_STEPS env steps or
       # $STUDY_RUN_S seconds (an unfinished run resumes in a later call on the same machine;
       # sweep checkpoints are too big to pack), on the models the
       # reps stage trained ($RUNS/rep_<model>, linked as <root>/<name>[_<size>]).

@@ -14,7 +14,9 @@ the running ones save and stop, and the sweep exits with the signal's code (130 
 Failures go to <root>/<sweep>/failed.json and the sweep goes on unless --stop_on_error.
 --carried_root=DIR continues runs across machines: DIR/<sweep>/<run>/seed_<k> holds what an
 earlier visit returned (experiments/collect_sweep.py folds a visit in): its warm_start.npz
-starts a job that has no checkpoint here, and its DONE skips a finished one.
+starts a job that has no checkpoint here (a population job: each member from its own), and
+its DONE skips a finished one. --first_seed=K starts the seeds at K (say seeds 1-2 as a
+population beside a seed 0 that ran alone: --first_seed=1 --seeds=2 --population).
 --parallel=N runs N jobs at once on this machine's GPU; start the CUDA MPS daemon first
 (`nvidia-cuda-mps-control -d`) so their kernels overlap (measured on an H100, BUILD_NOTES.md:
 three 256-env MPO runs gave 21k env-steps/s together against 14.8k for one alone).
@@ -229,7 +231,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
               launcher: Callable[..., subprocess.CompletedProcess] = launch,
               out=print, parallel: int = 1, population: bool = False,
               extra_representations: Sequence[str] = (),
-              carried_root: str = "") -> Dict[str, Any]:
+              carried_root: str = "", first_seed: int = 0) -> Dict[str, Any]:
   """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}
   (lists of 'run/seed_k'), and 'stopped_by' (the signal's name) when Ctrl-C or SIGTERM stopped
   the sweep: no job starts after it, and the running ones save and stop.
@@ -237,7 +239,10 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   parallel: jobs at once (threads, each waiting on its own train_agent subprocess); they share
   the machine's accelerator (on a GPU, CUDA MPS lets their kernels overlap).
   population: one job per run trains all its seeds as one program
-  (train_agent --num_seeds), each seed still in its own workdir.
+  (train_agent --num_seeds), each seed still in its own workdir; carried warm starts start
+  every member from its own (train_agent --warm_start=<one per seed>).
+  first_seed: the seeds are first_seed .. first_seed + seeds - 1 (say 1 and 2 as a population
+  beside a seed 0 that ran alone).
   extra_representations: registered representations (repmatters.representations.register)
   added to the inputs and auxiliary-task studies.
   carried_root: an earlier visit's runs (<carried_root>/<sweep>/<run>/seed_<k>): a job without
@@ -247,23 +252,27 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     raise ValueError("parallel must be >= 1, got %d" % parallel)
   if seeds < 1:
     raise ValueError("seeds must be >= 1, got %d" % seeds)
+  if first_seed < 0:
+    raise ValueError("first_seed must be >= 0, got %d" % first_seed)
   sweep, runs = sweeps.resolve(spec, extra_representations)
   budget = sweep.budget
   budget = sweeps.Budget(env_steps=budget_env_steps or budget.env_steps,
                          num_envs=num_envs or budget.num_envs)
   sweep_dir = os.path.join(root, sweep.name)
   failed_path = os.path.join(sweep_dir, FAILED_FILE)
+  seed_range = range(first_seed, first_seed + seeds)
   if population:
-    jobs = [(run, tuple(range(seeds))) for run in runs]
+    jobs = [(run, tuple(seed_range)) for run in runs]
   else:
-    jobs = [(run, (seed,)) for run in runs for seed in range(seeds)]
+    jobs = [(run, (seed,)) for run in runs for seed in seed_range]
   result = {"done": [], "skipped": [], "failed": [], "incomplete": []}
   lock = threading.Lock()
   stop = threading.Event()
   signalled = threading.Event()  # the sweep passed a SIGTERM on to its running jobs
   env = job_environment(parallel)
-  out("sweep %s: %d runs x %d seeds = %d jobs%s, %d env steps x %d envs each%s" %
-      (spec, len(runs), seeds, len(jobs), " (a population of the seeds per run)"
+  out("sweep %s: %d runs x %d seeds%s = %d jobs%s, %d env steps x %d envs each%s" %
+      (spec, len(runs), seeds, " (%d-%d)" % (seed_range[0], seed_range[-1]) if first_seed else "",
+       len(jobs), " (a population of the seeds per run)"
        if population else "", budget.env_steps, budget.num_envs,
        ", %d at once" % parallel if parallel > 1 else ""))
 
@@ -328,11 +337,12 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
           problems.append("the carried run %s was trained with another spec than this launch "
                           "asks (%s): launch it with its own flags, or use another "
                           "--carried_root" % (c, change))
-      if population:
-        problems.append("%s: warm starts from --carried_root start one seed per program; run "
-                        "without --population" % ", ".join(warm))
+      if len(warm) < len(seeds):
+        problems.append("only %s of seeds %s have a warm start under --carried_root: a "
+                        "population starts all its members from theirs or none" %
+                        (", ".join(warm), list(seeds)))
       else:
-        argv.append("--warm_start=" + warm[0])
+        argv.append("--warm_start=" + ",".join(warm))
     if dry_run:
       out("%s: %s %s%s" % (head, TRAIN_AGENT, " ".join(argv),
                            "".join("\n    cannot run: " + p for p in problems)))
@@ -343,7 +353,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     else:
       resuming = all(checkpointed)
       out("%s: %s" % (head, "resuming" if resuming else
-                      "starting from %s" % warm[0] if warm else "starting"))
+                      "starting from %s" % ", ".join(warm) if warm else "starting"))
       for w in workdirs:
         os.makedirs(w, exist_ok=True)
       log_path = os.path.join(workdirs[0] if len(workdirs) == 1 else
@@ -462,6 +472,8 @@ def main(argv):
     raise app.UsageError("--sweep is required (or --list)")
   if FLAGS.seeds < 1:
     raise app.UsageError("--seeds must be >= 1 (seeds 0 .. N-1 per run), got %d" % FLAGS.seeds)
+  if FLAGS.first_seed < 0:
+    raise app.UsageError("--first_seed must be >= 0, got %d" % FLAGS.first_seed)
   try:
     sweeps.resolve(FLAGS.sweep, extra)
   except ValueError as e:
@@ -474,7 +486,7 @@ def main(argv):
                      FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
                      FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel,
                      population=FLAGS.population, extra_representations=extra,
-                     carried_root=FLAGS.carried_root)
+                     carried_root=FLAGS.carried_root, first_seed=FLAGS.first_seed)
   if result.get("stopped_by"):
     return stop_signals.exit_code(result["stopped_by"])
   return 1 if result["failed"] else 0
@@ -483,7 +495,9 @@ def main(argv):
 def define_flags() -> None:
   """The binary's flags (defined only when run, so tests can import this module)."""
   flags.DEFINE_string("sweep", None, "sweep name, optionally with slices: inputs:lift:small")
-  flags.DEFINE_integer("seeds", 3, "seeds 0 .. N-1 per run")
+  flags.DEFINE_integer("seeds", 3, "seeds per run: 0 .. N-1, or from --first_seed")
+  flags.DEFINE_integer("first_seed", 0, "the first seed: seeds first_seed .. first_seed+N-1 "
+                       "(e.g. --first_seed=1 --seeds=2 --population beside a seed 0 run alone)")
   flags.DEFINE_string("root", "runs/sweeps", "root of the sweeps' workdirs")
   flags.DEFINE_string("representation_root", "runs/representations",
                       "checkpoints of trained representations: <root>/<name>[_<size>]")

@@ -53,7 +53,8 @@ flags.DEFINE_bool("progress", True, "show a progress bar")
 flags.DEFINE_integer("num_devices", 0, "devices to shard training over (0: all)")
 flags.DEFINE_string("warm_start", "", "start a new workdir from this warm start (.npz of "
                     "experiments/export_warm_start.py: params, duals, normaliser, scheduler "
-                    "tables, counters); ignored when the workdir has a checkpoint")
+                    "tables, counters); with --num_seeds=N, N files separated by commas, one "
+                    "per seed in order; ignored when the workdir has a checkpoint")
 flags.DEFINE_integer("num_seeds", 1, "train seeds --seed .. --seed+N-1 together as one "
                      "program on one device, their envs stepped as one batch (--workdir must "
                      "contain {seed}: one workdir per seed)")
@@ -93,7 +94,8 @@ def main(argv):
       checkpoint_every_s=FLAGS.checkpoint_every_s, stop_after_s=FLAGS.stop_after_s,
       eval_every_chunks=FLAGS.eval_every_chunks, progress=FLAGS.progress,
       save_replay=FLAGS.save_replay, num_devices=FLAGS.num_devices,
-      warm_start=FLAGS.warm_start, stop_at_success=FLAGS.stop_at_success,
+      warm_start=[p for p in FLAGS.warm_start.split(",") if p],
+      stop_at_success=FLAGS.stop_at_success,
       eval_from_env_steps=FLAGS.eval_from_env_steps)
   print(json.dumps(summary, indent=1, sort_keys=True))
   # Stopped by Ctrl-C / SIGTERM after saving: the shell's code for it, so that a script (and

@@ -115,7 +115,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                  total_env_steps: int, checkpoint_every_s: float = 300.0,
                  stop_after_s: float = 0.0, eval_every_chunks: int = 0, progress: bool = True,
                  save_replay: bool = True, num_devices: Optional[int] = 1,
-                 warm_start: str = "", stop_at_success: float = 0.0,
+                 warm_start: Union[str, Sequence[str]] = "", stop_at_success: float = 0.0,
                  eval_from_env_steps: int = 0) -> Dict[str, Any]:
   """Trains (resuming if the workdir has a checkpoint); returns the last chunk summary.
 
@@ -124,7 +124,8 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   3M steps, and each evaluation costs about 9 s on an H100, session 36).
 
   warm_start: a warm_start.py file (.npz) to start from when the workdir has no checkpoint
-  yet (a workdir that has one resumes from it and ignores this); one workdir only.
+  yet (a workdir that has one resumes from it and ignores this); for a population, one file
+  per member in the workdirs' order, all at the same env steps.
 
   stop_after_s: seconds from this call (the env's build, the restore and the first chunk's
   compile included) after which the run checkpoints and stops at the end of a chunk.
@@ -147,10 +148,13 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   size = len(workdirs)
   if size == 0:
     raise ValueError("run_training needs a workdir")
-  if warm_start and size > 1:
-    raise ValueError("a warm start starts one run, got %d workdirs" % size)
-  if warm_start and not os.path.isfile(warm_start):
-    raise FileNotFoundError("no warm start file %s" % warm_start)
+  warm_starts = [w for w in ([warm_start] if isinstance(warm_start, str) else warm_start) if w]
+  if warm_starts and len(warm_starts) != size:
+    raise ValueError("a warm start starts one run: %d workdirs need %d warm starts, one per "
+                     "member in the workdirs' order, got %d" % (size, size, len(warm_starts)))
+  for path in warm_starts:
+    if not os.path.isfile(path):
+      raise FileNotFoundError("no warm start file %s" % path)
   if len(set(workdirs)) != size:
     raise ValueError("a population's workdirs must differ, got %s" % workdirs)
   for name, value, zero in (
@@ -228,18 +232,28 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
         trainer, [s for s, _ in restored]), num_devices)
     wall_offset = float(restored[0][1].get("wall_clock_s", 0.0))
     logging.info("resumed from %s at %d env steps", ", ".join(workdirs), steps[0])
-    if warm_start:
+    if warm_starts:
       logging.warning("ignoring --warm_start=%s: %s has a checkpoint and resumes from it",
-                      warm_start, workdirs[0])
-  elif warm_start:
-    state, started = warm_start_lib.apply(single.init(keys[0]), warm_start)
-    if started.get("task_names") and list(started["task_names"]) != list(trainer.task_names):
-      raise ValueError("warm start %s has tasks %s, this run %s" % (
-          warm_start, started["task_names"], list(trainer.task_names)))
-    state = placed(state, num_devices)
-    wall_offset = float(started.get("wall_clock_s", 0.0))
-    logging.info("warm start from %s (%s) at %d env steps", warm_start,
-                 started.get("source"), int(state.env_steps))
+                      ",".join(warm_starts), ", ".join(workdirs))
+  elif warm_starts:
+    states, infos = [], []
+    for path, key in zip(warm_starts, keys):
+      member_state, started = warm_start_lib.apply(single.init(key), path)
+      if started.get("task_names") and list(started["task_names"]) != list(trainer.task_names):
+        raise ValueError("warm start %s has tasks %s, this run %s" % (
+            path, started["task_names"], list(trainer.task_names)))
+      states.append(member_state)
+      infos.append(started)
+    steps = [int(s.env_steps) for s in states]
+    if len(set(steps)) > 1:
+      raise ValueError("the members' warm starts are at different env steps %s (%s): a "
+                       "population steps its members together" % (steps, warm_starts))
+    state = placed(states[0] if size == 1 else population.stack_states(trainer, states),
+                   num_devices)
+    wall_offset = float(infos[0].get("wall_clock_s", 0.0))
+    for path, started in zip(warm_starts, infos):
+      logging.info("warm start from %s (%s) at %d env steps", path, started.get("source"),
+                   steps[0])
   else:
     state = trainer.init(batch_keys(keys))
   env_steps = lambda: int(view(state.env_steps, 0))

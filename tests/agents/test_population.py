@@ -153,6 +153,44 @@ def test_run_training_population_logs_checkpoints_and_resumes_per_member(tmp_pat
   del fresh
 
 
+def test_a_population_starts_each_member_from_its_own_warm_start(tmp_path):
+  """Seeds carried across machines as warm starts (one per seed) go on as one program: member
+  k equals the single run of its seed from its warm start."""
+  from repmatters.agents import warm_start  # pylint: disable=import-outside-toplevel
+  chunk_steps = 4 * 4 * 3
+  spec = lambda seed: experiment.Spec(task="point_mass", num_envs=4, seed=seed, episode_length=8,
+                                      overrides=OVERRIDES)
+  paths = []
+  for seed in (5, 6):
+    first = str(tmp_path / ("first_%d" % seed))
+    runner.run_training(spec(seed), first, chunk_steps, progress=False)
+    paths.append(str(tmp_path / ("ws_%d.npz" % seed)))
+    warm_start.export(first, paths[-1])
+  workdirs = [str(tmp_path / ("seed_%d" % s)) for s in (5, 6)]
+  out = runner.run_training(spec(5), workdirs, 2 * chunk_steps, progress=False,
+                            warm_start=paths)
+  assert out["env_steps"] == 2 * chunk_steps and out["chunks_run"] == 1, out
+  returns = lambda row: [float(row[k]) for k in sorted(row) if k.startswith("return_")]
+  for k, seed in enumerate((5, 6)):
+    alone = str(tmp_path / ("alone_%d" % seed))
+    runner.run_training(spec(seed), alone, 2 * chunk_steps, progress=False,
+                        warm_start=paths[k])
+    member, single = (_rows(os.path.join(w, "episodes.csv")) for w in (workdirs[k], alone))
+    assert [r["env_steps"] for r in member] == [r["env_steps"] for r in single] == [
+        str(2 * chunk_steps)]
+    assert any(returns(member[0])), member   # something to compare
+    np.testing.assert_allclose(returns(member[0]), returns(single[0]), rtol=1e-4)
+  # One warm start per member, all at the same env steps.
+  with pytest.raises(ValueError, match="2 workdirs need 2 warm starts"):
+    runner.run_training(spec(5), [str(tmp_path / "a"), str(tmp_path / "b")], 2 * chunk_steps,
+                        progress=False, warm_start=paths[:1])
+  later = str(tmp_path / "later.npz")
+  warm_start.export(alone, later)
+  with pytest.raises(ValueError, match="different env steps"):
+    runner.run_training(spec(5), [str(tmp_path / "c"), str(tmp_path / "d")], 3 * chunk_steps,
+                        progress=False, warm_start=[paths[0], later])
+
+
 def test_run_training_population_refuses_mixed_workdirs(tmp_path):
   spec = experiment.Spec(task="point_mass", num_envs=4, seed=0, episode_length=8,
                          overrides=OVERRIDES)
@@ -189,7 +227,12 @@ def test_train_agent_refuses_bad_population_flags_before_writing(tmp_path):
   env = dict(os.environ, JAX_PLATFORMS="cpu")
   for flags, message in (
       (["--physics=bullet", "--workdir=%s/s{seed}" % tmp_path], "physics"),
-      (["--workdir=%s/plain" % tmp_path], "needs a {seed} field")):
+      (["--workdir=%s/plain" % tmp_path], "needs a {seed} field"),
+      # --warm_start takes one file per seed, separated by commas
+      (["--workdir=%s/s{seed}" % tmp_path, "--warm_start=%s/a.npz" % tmp_path],
+       "2 workdirs need 2 warm starts"),
+      (["--workdir=%s/s{seed}" % tmp_path, "--warm_start=%s/a.npz,%s/b.npz" % (tmp_path, tmp_path)],
+       "no warm start file %s/a.npz" % tmp_path)):
     proc = subprocess.run([sys.executable, "experiments/train_agent.py", "--task=lift",
                            "--num_seeds=2", "--total_env_steps=1"] + flags, cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=200)

@@ -2,7 +2,9 @@
 starts each unfinished run from its warm start and skips the finished ones."""
 
 import csv
+import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -100,16 +102,40 @@ def test_a_run_goes_on_in_a_later_visit_from_its_warm_start(tmp_path, monkeypatc
   with open(os.path.join(seed_dir, "visits.txt")) as f:
     assert len(f.read().splitlines()) == 2
 
-  # Visit 3: nothing left to run. A population job cannot start from one seed's warm start.
+  # Visit 3: nothing left to run.
   result = run_sweep.run_sweep("toy:uniform", 1, str(tmp_path / "visit3"), carried_root=carried,
                                launcher=lambda *a, **k: pytest.fail("launched"))
   assert result["skipped"] == ["point_mass-uniform/seed_0"]
+  # A population job starts every member from its own warm start, or none: seed 1 has none.
   os.remove(os.path.join(seed_dir, "DONE"))
   lines = []
-  result = run_sweep.run_sweep("toy:uniform", 1, str(tmp_path / "visit4"), carried_root=carried,
+  result = run_sweep.run_sweep("toy:uniform", 2, str(tmp_path / "visit4"), carried_root=carried,
                                population=True, launcher=lambda *a, **k: pytest.fail("launched"),
                                out=lines.append)
-  assert result["failed"] and "run without --population" in lines[-2], lines
+  assert result["failed"] and "a population starts all its members from theirs" in lines[-2]
+  # Seeds 1 and 2 as a population beside seed 0: each from its own warm start, in seed order.
+  for seed in (1, 2):
+    other = os.path.join(carried, "toy", "point_mass-uniform", "seed_%d" % seed)
+    shutil.copytree(seed_dir, other)
+    with open(os.path.join(other, "experiment.json")) as f:
+      record = json.load(f)
+    record["seed"] = seed
+    with open(os.path.join(other, "experiment.json"), "w") as f:
+      json.dump(record, f)
+  launched = []
+  def launcher(argv, log_path, env):
+    launched.append(argv)
+    return subprocess.CompletedProcess(argv, 1, "", "stand-in")
+  lines = []
+  run_sweep.run_sweep("toy:uniform", 2, str(tmp_path / "visit5"), carried_root=carried,
+                      population=True, first_seed=1, launcher=launcher, out=lines.append)
+  assert "2 seeds (1-2)" in lines[0], lines
+  assert len(launched) == 1, lines
+  argv = launched[0]
+  assert "--seed=1" in argv and "--num_seeds=2" in argv, argv
+  warm = [os.path.join(carried, "toy", "point_mass-uniform", "seed_%d" % s, "warm_start.npz")
+          for s in (1, 2)]
+  assert "--warm_start=" + ",".join(warm) in argv, argv
 
 
 def test_collect_says_when_nothing_was_returned(tmp_path):
