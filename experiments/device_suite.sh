@@ -150,6 +150,9 @@ pack_runs_tarball() {
   (cd "$RUNS" && find . \( -name "*.csv" -o -name "*.json" -o -name "*.log" -o -name "*.txt" \) \
      -not -path "*/checkpoints/*" -size -4M -print > "$list"
    ls warm_starts/*.npz exports/*/params.npz sweeps/*/*/seed_*/warm_start.npz 2>/dev/null >> "$list"
+   # A finished study run's DONE (JSON, no extension: packs before session 50 left it behind,
+   # and the carried root then could not tell the run had finished).
+   find sweeps -name DONE -print 2>/dev/null >> "$list"
    for d in */figures; do ls "$d"/*.png 2>/dev/null | tail -1; done >> "$list"
    ls suite_figures/*.png 2>/dev/null >> "$list"
    # Logs over 4 MB (MuJoCo Warp repeats its solver-iteration warning) travel without it.

@@ -464,6 +464,7 @@ def test_pack_returns_each_study_runs_warm_start(tmp_path):
   for seed in seeds:
     (seed / "checkpoints/81920").mkdir(parents=True)
     (seed / "episodes.csv").write_text("env_steps,wall_clock_s\n81920,30.0\n")
+  (seeds[0] / "DONE").write_text('{"summary": {"env_steps": 81920}}')  # finished
   (runs / "sweeps/inputs/lift-monet-small/seed_0").mkdir(parents=True)  # failed: no checkpoint
   (tmp_path / "experiments").mkdir()  # the suite runs in the repo: it looks for the exporter
   (tmp_path / "experiments/export_warm_start.py").write_text("")
@@ -476,8 +477,10 @@ def test_pack_returns_each_study_runs_warm_start(tmp_path):
     names = set(tar.getnames())
   for name in ("sweeps/inputs/lift-state/seed_0/warm_start.npz",
                "sweeps/inputs/lift-pixels/seed_0/warm_start.npz",
-               "./sweeps/inputs/lift-state/seed_0/episodes.csv"):
+               "./sweeps/inputs/lift-state/seed_0/episodes.csv",
+               "sweeps/inputs/lift-state/seed_0/DONE"):
     assert name in names, names
+  assert "sweeps/inputs/lift-pixels/seed_0/DONE" not in names
 
 
 def test_pack_exports_the_agents_warm_starts_at_once(tmp_path):
