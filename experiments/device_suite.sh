@@ -112,7 +112,9 @@ wait_gpu_idle() {
   echo "GPU memory in use after ${i} s: $(gpu_memory_used)${apps:+ (still held: $(echo "$apps" | tr '\n' ';'))}"
 }
 wait_all() { local rc=0; for p in "$@"; do wait "$p" || rc=$?; done; return $rc; }
-# The study stage's sweep under `timeout $1`, each job stopping itself after $2 s, logged to $3.
+# The study stage's sweep under `timeout $1`, its jobs stopping themselves $2 s after the sweep
+# began (one that takes a freed slot later gets what is left; none starts with less than
+# STUDY_MIN_JOB_S s left, default 150: the first chunk's compile), logged to $3.
 # Each job gets MEM_FRACTION of the GPU when it is set (so that "agents+study" fits), else
 # run_sweep's share for STUDY_PARALLEL jobs (run_sweep.memory_share).
 study_sweep() {
@@ -122,7 +124,7 @@ study_sweep() {
     --root="$RUNS/sweeps" --representation_root="$RUNS/representations" \
     --budget_env_steps=${STUDY_STEPS:-3000000} --parallel=${STUDY_PARALLEL:-4} \
     ${STUDY_ENVS:+--budget_num_envs=$STUDY_ENVS} \
-    --extra_flag=--stop_after_s="$2" --extra_flag=--save_replay=false \
+    --stop_after_s="$2" --min_job_s=${STUDY_MIN_JOB_S:-150} --extra_flag=--save_replay=false \
     --extra_flag=--progress=false ${STUDY_POPULATION:+--population} \
     ${STUDY_CARRIED:+--carried_root="$STUDY_CARRIED"} \
     $(for f in ${STUDY_FLAGS:-}; do printf -- "--extra_flag=%s " "$f"; done) > "$3" 2>&1
@@ -338,7 +340,8 @@ run_stage() {
       # session 11 train_agent's default is the 32 updates per iteration lift learned with).
       # $STUDY_ENVS: parallel envs per run in place of the sweep's (wide acting: STUDY_ENVS=1024
       # STUDY_FLAGS=--override=unroll_length=4; a slice's runs share one shape, so a new root).
-      # A slice of the paper's studies ($STUDY, e.g. scheduling:lift or inputs:lift:small) with
+      # A slice of the paper's studies ($STUDY, e.g. scheduling:lift or inputs:lift:small, or
+      # several comma-separated: inputs:lift:small,aux_tasks:lift:small, one queue) with
       # $STUDY_SEEDS seeds (from $STUDY_FIRST_SEED; STUDY_POPULATION=1: a run's seeds as one
       # program), $STUDY_PARALLEL runs at once, each $STUDY_STEPS env steps or
       # $STUDY_RUN_S seconds (an unfinished run resumes in a later call on the same machine;
@@ -404,8 +407,12 @@ run_stage() {
         study_sweep "$left" "$run_left" "$RUNS/study_no_mps.log"
         echo "run_sweep (no MPS) rc=$?"; tail -20 "$RUNS/study_no_mps.log"
       fi
-      python3 experiments/plot.py --root="$RUNS/sweeps" --sweep=${STUDY:-scheduling:lift} \
-        --out="$RUNS/suite_figures/$(echo ${STUDY:-scheduling:lift} | tr : _)" 2>&1 | tail -3 ;;
+      # (a figure per slice: STUDY may list several, comma-separated, as one queue of jobs)
+      local slice
+      for slice in $(echo "${STUDY:-scheduling:lift}" | tr , ' '); do
+        python3 experiments/plot.py --root="$RUNS/sweeps" --sweep="$slice" \
+          --out="$RUNS/suite_figures/$(echo "$slice" | tr : _)" 2>&1 | tail -3
+      done ;;
     unpack)
       # Checkpoints a previous visit packed ($OUT/ckpts.tar.gz.part*), carried back as
       # $CKPT_PARTS_DIR (default runs/carry, git-ignored; several dirs separated by spaces):

@@ -2,6 +2,7 @@
 
   python experiments/run_sweep.py --sweep=inputs:lift --seeds=3 --root=runs/sweeps
   python experiments/run_sweep.py --sweep=scheduling:lift --seeds=2 --parallel=4
+  python experiments/run_sweep.py --sweep=inputs:lift:small,aux_tasks:lift:small --parallel=7
   python experiments/run_sweep.py --list
 
 Each (run, seed) trains in its own subprocess in <root>/<sweep>/<run>/seed_<k> (with
@@ -17,6 +18,9 @@ earlier visit returned (experiments/collect_sweep.py folds a visit in): its warm
 starts a job that has no checkpoint here (a population job: each member from its own), and
 its DONE skips a finished one. --first_seed=K starts the seeds at K (say seeds 1-2 as a
 population beside a seed 0 that ran alone: --first_seed=1 --seeds=2 --population).
+Several slices, comma-separated, make one queue: a job slot that one slice's finished run frees
+goes to the next slice's run at once (their workdirs and DONE files stay per sweep; job names
+then start with the sweep's name, e.g. aux_tasks/lift-none/seed_0).
 --parallel=N runs N jobs at once on this machine's GPU; start the CUDA MPS daemon first
 (`nvidia-cuda-mps-control -d`) so their kernels overlap (measured on an H100, BUILD_NOTES.md:
 three 256-env MPO runs gave 21k env-steps/s together against 14.8k for one alone).
@@ -190,11 +194,29 @@ def is_done(workdir: str, budget: sweeps.Budget) -> bool:
   return bool(done) and done.get("summary", {}).get("env_steps", 0) >= budget.env_steps
 
 
-def job_key(run, seeds: Sequence[int]) -> str:
-  """'run/seed_k' (one seed), 'run/seeds_0-2' (a population job's seeds)."""
+def job_key(run, seeds: Sequence[int], sweep_name: str = "") -> str:
+  """'run/seed_k' (one seed), 'run/seeds_0-2' (a population job's seeds); with `sweep_name`,
+  'sweep/run/seed_k' (a queue of several sweeps' slices)."""
+  prefix = sweep_name + "/" if sweep_name else ""
   if len(seeds) == 1:
-    return "%s/seed_%d" % (run.name, seeds[0])
-  return "%s/seeds_%d-%d" % (run.name, seeds[0], seeds[-1])
+    return "%s%s/seed_%d" % (prefix, run.name, seeds[0])
+  return "%s%s/seeds_%d-%d" % (prefix, run.name, seeds[0], seeds[-1])
+
+
+def resolve_all(spec: str, extra_representations: Sequence[str] = ()):
+  """'a:x,b:y' -> [(sweep, run)] of every slice in order, each run once; ValueError on an
+  unknown sweep or slice, or an empty part."""
+  pairs, seen = [], set()
+  for part in spec.split(","):
+    if not part.strip():
+      raise ValueError("empty slice in --sweep=%r (comma-separated slices: "
+                       "inputs:lift:small,aux_tasks:lift:small)" % spec)
+    sweep, runs = sweeps.resolve(part.strip(), extra_representations)
+    for run in runs:
+      if (sweep.name, run.name) not in seen:
+        seen.add((sweep.name, run.name))
+        pairs.append((sweep, run))
+  return pairs
 
 
 # What each of N > 1 concurrent jobs gets of the GPU: its memory grows as it needs (no
@@ -231,9 +253,11 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
               launcher: Callable[..., subprocess.CompletedProcess] = launch,
               out=print, parallel: int = 1, population: bool = False,
               extra_representations: Sequence[str] = (),
-              carried_root: str = "", first_seed: int = 0) -> Dict[str, Any]:
-  """Runs every (run, seed) of `spec`; returns {'done', 'skipped', 'failed', 'incomplete'}
-  (lists of 'run/seed_k'), and 'stopped_by' (the signal's name) when Ctrl-C or SIGTERM stopped
+              carried_root: str = "", first_seed: int = 0, stop_after_s: float = 0.0,
+              min_job_s: float = 0.0) -> Dict[str, Any]:
+  """Runs every (run, seed) of `spec` (one slice, or several comma-separated as one queue);
+  returns {'done', 'skipped', 'failed', 'incomplete'} (lists of 'run/seed_k', or
+  'sweep/run/seed_k' when `spec` spans several sweeps), and 'stopped_by' (the signal's name) when Ctrl-C or SIGTERM stopped
   the sweep: no job starts after it, and the running ones save and stop.
 
   parallel: jobs at once (threads, each waiting on its own train_agent subprocess); they share
@@ -243,6 +267,10 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   every member from its own (train_agent --warm_start=<one per seed>).
   first_seed: the seeds are first_seed .. first_seed + seeds - 1 (say 1 and 2 as a population
   beside a seed 0 that ran alone).
+  stop_after_s: the sweep's own deadline, from its start: each job gets what is left of it as
+  train_agent --stop_after_s (checkpoint and stop), so one that takes a slot freed late stops
+  with the others; none starts with less than `min_job_s` left (its compile alone takes
+  minutes on a GPU: it would save nothing), it stays incomplete.
   extra_representations: registered representations (repmatters.representations.register)
   added to the inputs and auxiliary-task studies.
   carried_root: an earlier visit's runs (<carried_root>/<sweep>/<run>/seed_<k>): a job without
@@ -254,45 +282,57 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     raise ValueError("seeds must be >= 1, got %d" % seeds)
   if first_seed < 0:
     raise ValueError("first_seed must be >= 0, got %d" % first_seed)
-  sweep, runs = sweeps.resolve(spec, extra_representations)
-  budget = sweep.budget
-  budget = sweeps.Budget(env_steps=budget_env_steps or budget.env_steps,
-                         num_envs=num_envs or budget.num_envs)
-  sweep_dir = os.path.join(root, sweep.name)
-  failed_path = os.path.join(sweep_dir, FAILED_FILE)
+  if stop_after_s < 0 or min_job_s < 0:
+    raise ValueError("stop_after_s and min_job_s must be >= 0, got %g and %g" %
+                     (stop_after_s, min_job_s))
+  sweep_start = time.time()
+  pairs = resolve_all(spec, extra_representations)
+  several = len({sweep.name for sweep, _ in pairs}) > 1
+
+  def budget_of(sweep) -> sweeps.Budget:
+    return sweeps.Budget(env_steps=budget_env_steps or sweep.budget.env_steps,
+                         num_envs=num_envs or sweep.budget.num_envs)
+
+  def key_of(sweep, run, job_seeds) -> str:
+    return job_key(run, job_seeds, sweep.name if several else "")
+
   seed_range = range(first_seed, first_seed + seeds)
   if population:
-    jobs = [(run, tuple(seed_range)) for run in runs]
+    jobs = [(sweep, run, tuple(seed_range)) for sweep, run in pairs]
   else:
-    jobs = [(run, (seed,)) for run in runs for seed in seed_range]
+    jobs = [(sweep, run, (seed,)) for sweep, run in pairs for seed in seed_range]
+  budgets = sorted({(b.env_steps, b.num_envs) for b in (budget_of(sw) for sw, _ in pairs)})
   result = {"done": [], "skipped": [], "failed": [], "incomplete": []}
   lock = threading.Lock()
   stop = threading.Event()
   signalled = threading.Event()  # the sweep passed a SIGTERM on to its running jobs
   env = job_environment(parallel)
-  out("sweep %s: %d runs x %d seeds%s = %d jobs%s, %d env steps x %d envs each%s" %
-      (spec, len(runs), seeds, " (%d-%d)" % (seed_range[0], seed_range[-1]) if first_seed else "",
-       len(jobs), " (a population of the seeds per run)"
-       if population else "", budget.env_steps, budget.num_envs,
+  out("sweep %s: %d runs x %d seeds%s = %d jobs%s, %s each%s" %
+      (spec, len(pairs), seeds, " (%d-%d)" % (seed_range[0], seed_range[-1]) if first_seed else "",
+       len(jobs), " (a population of the seeds per run)" if population else "",
+       " or ".join("%d env steps x %d envs" % b for b in budgets),
        ", %d at once" % parallel if parallel > 1 else ""))
 
-  def record_failure(key: str, error: Dict) -> None:
+  def record_failure(failed_path: str, key: str, error: Dict) -> None:
     with lock:
-      os.makedirs(sweep_dir, exist_ok=True)
+      os.makedirs(os.path.dirname(failed_path), exist_ok=True)
       failed = read_json(failed_path, {})
       failed[key] = error
       write_json(failed_path, failed)
 
-  def clear_failure(key: str) -> None:
+  def clear_failure(failed_path: str, key: str) -> None:
     with lock:
       failed = read_json(failed_path, {})
       if failed.pop(key, None) is not None:
         write_json(failed_path, failed)
 
-  def one_job(k: int, run, seeds: Sequence[int]) -> Optional[str]:
+  def one_job(k: int, sweep, run, seeds: Sequence[int]) -> Optional[str]:
     """Runs or skips one job (a seed, or with `population` all seeds of a run in one
     train_agent); returns its result category (None: dry run or cancelled)."""
-    key = job_key(run, seeds)
+    budget = budget_of(sweep)
+    sweep_dir = os.path.join(root, sweep.name)
+    failed_path = os.path.join(sweep_dir, FAILED_FILE)
+    key = job_key(run, seeds)  # (failed.json is the sweep's own)
     workdirs = [os.path.join(sweep_dir, run.name, "seed_%d" % seed) for seed in seeds]
     carried = [os.path.join(carried_root, sweep.name, run.name, "seed_%d" % seed)
                for seed in seeds] if carried_root else []
@@ -302,7 +342,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     else:
       argv = run.train_flags(seeds[0], budget, workdirs[0], representation_root)
     argv += ["--progress=false"] + list(extra_flags)
-    head = "[%d/%d] %s" % (k, len(jobs), key)
+    head = "[%d/%d] %s" % (k, len(jobs), key_of(sweep, run, seeds))
     if stop.is_set():
       return None
     changed = [(w, spec_change(argv, w, seed)) for w, seed in zip(workdirs, seeds)]
@@ -348,6 +388,13 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
                            "".join("\n    cannot run: " + p for p in problems)))
       return None
     start = time.time()
+    if stop_after_s and not problems:
+      left = stop_after_s - (start - sweep_start)
+      if left < max(min_job_s, 1.0):
+        out("%s: not started, %.0f s left of the sweep's %.0f s (at least %.0f s needed; "
+            "resumes next time)" % (head, max(left, 0.0), stop_after_s, min_job_s))
+        return "incomplete"
+      argv.append("--stop_after_s=%.0f" % left)
     if problems:
       error = {"reason": "cannot run: " + "; ".join(problems)}
     else:
@@ -374,7 +421,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
           write_json(os.path.join(w, DONE_FILE),
                      {"flags": argv, "budget": budget.__dict__, "summary": m,
                       "wall_clock_s_this_call": time.time() - start})
-        clear_failure(key)
+        clear_failure(failed_path, key)
         out("%s: done in %.0f s (%s)" % (head, time.time() - start,
                                          "; ".join(_brief(m) for m in members)))
         return "done"
@@ -390,7 +437,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
         error["reason"] += ": " + message
     error.update({"workdirs": workdirs, "flags": argv,
                   "time": time.strftime("%Y-%m-%d %H:%M:%S")})
-    record_failure(key, error)
+    record_failure(failed_path, key, error)
     out("%s: FAILED (%s), see %s" % (head, error["reason"].splitlines()[0][:1000], failed_path))
     if stop_on_error:
       stop.set()
@@ -405,18 +452,18 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   with stop_signals.StopRequest("sweep %s" % spec, on_request=on_signal) as interrupt:
     if parallel == 1:
       outcomes = []
-      for k, (run, job_seeds) in enumerate(jobs, 1):
-        outcomes.append(one_job(k, run, job_seeds))
+      for k, (sweep, run, job_seeds) in enumerate(jobs, 1):
+        outcomes.append(one_job(k, sweep, run, job_seeds))
         if stop.is_set():
           break
     else:
       with concurrent.futures.ThreadPoolExecutor(max_workers=parallel) as pool:
-        futures = [pool.submit(one_job, k, run, job_seeds)
-                   for k, (run, job_seeds) in enumerate(jobs, 1)]
+        futures = [pool.submit(one_job, k, sweep, run, job_seeds)
+                   for k, (sweep, run, job_seeds) in enumerate(jobs, 1)]
         outcomes = [f.result() for f in futures]
-  for (run, job_seeds), outcome in zip(jobs, outcomes):
+  for (sweep, run, job_seeds), outcome in zip(jobs, outcomes):
     if outcome is not None:
-      result[outcome] += [job_key(run, (seed,)) for seed in job_seeds]
+      result[outcome] += [key_of(sweep, run, (seed,)) for seed in job_seeds]
   out("sweep %s: %d done, %d skipped, %d incomplete, %d failed%s" %
       (spec, len(result["done"]), len(result["skipped"]), len(result["incomplete"]),
        len(result["failed"]), "; stopped by %s (run it again to go on)" % interrupt.requested
@@ -432,9 +479,8 @@ def missing_ranges(spec: str, representation_root: str,
   tasks of the runs of `spec` need and that is not there yet, each once; trained models
   without a checkpoint directory are left out (check_run reports them)."""
   from repmatters.representations import ranges  # pylint: disable=g-import-not-at-top
-  _, runs = sweeps.resolve(spec, extra_representations)
   out = []
-  for run in runs:
+  for _, run in resolve_all(spec, extra_representations):
     if not run.aux_from_representation:
       continue
     directory = run.representation_dir(representation_root)
@@ -475,7 +521,7 @@ def main(argv):
   if FLAGS.first_seed < 0:
     raise app.UsageError("--first_seed must be >= 0, got %d" % FLAGS.first_seed)
   try:
-    sweeps.resolve(FLAGS.sweep, extra)
+    resolve_all(FLAGS.sweep, extra)
   except ValueError as e:
     raise app.UsageError(str(e)) from e
   if FLAGS.missing_ranges:
@@ -486,7 +532,8 @@ def main(argv):
                      FLAGS.budget_num_envs, FLAGS.representation_root, FLAGS.extra_flag,
                      FLAGS.dry_run, FLAGS.stop_on_error, parallel=FLAGS.parallel,
                      population=FLAGS.population, extra_representations=extra,
-                     carried_root=FLAGS.carried_root, first_seed=FLAGS.first_seed)
+                     carried_root=FLAGS.carried_root, first_seed=FLAGS.first_seed,
+                     stop_after_s=FLAGS.stop_after_s, min_job_s=FLAGS.min_job_s)
   if result.get("stopped_by"):
     return stop_signals.exit_code(result["stopped_by"])
   return 1 if result["failed"] else 0
@@ -494,7 +541,9 @@ def main(argv):
 
 def define_flags() -> None:
   """The binary's flags (defined only when run, so tests can import this module)."""
-  flags.DEFINE_string("sweep", None, "sweep name, optionally with slices: inputs:lift:small")
+  flags.DEFINE_string("sweep", None, "sweep name, optionally with slices: inputs:lift:small; "
+                      "several, comma-separated, as one queue: "
+                      "inputs:lift:small,aux_tasks:lift:small")
   flags.DEFINE_integer("seeds", 3, "seeds per run: 0 .. N-1, or from --first_seed")
   flags.DEFINE_integer("first_seed", 0, "the first seed: seeds first_seed .. first_seed+N-1 "
                        "(e.g. --first_seed=1 --seeds=2 --population beside a seed 0 run alone)")
@@ -519,6 +568,10 @@ def define_flags() -> None:
   flags.DEFINE_string("carried_root", "", "an earlier visit's runs (<dir>/<sweep>/<run>/seed_<k>, "
                       "experiments/collect_sweep.py): start from their warm_start.npz, skip "
                       "those DONE")
+  flags.DEFINE_float("stop_after_s", 0.0, "the sweep's deadline in seconds from its start (0: "
+                     "none): each job checkpoints and stops by it (train_agent --stop_after_s "
+                     "of what is left), and no job starts in its last --min_job_s")
+  flags.DEFINE_float("min_job_s", 0.0, "with --stop_after_s: start no job with less left")
   flags.DEFINE_integer("parallel", 1, "jobs at once on this machine (they share its GPU; each "
                        "grows to at most 0.7/N of its memory unless "
                        "XLA_PYTHON_CLIENT_MEM_FRACTION is set)")

@@ -362,3 +362,65 @@ def test_a_sigterm_to_the_sweep_is_passed_on_to_its_train_agents():
     with run_sweep._CHILDREN_LOCK:
       run_sweep._CHILDREN.discard(child)
     child.kill()
+
+
+def test_slices_of_two_sweeps_share_one_queue(tmp_path):
+  """inputs:...,aux_tasks:... is one queue: each job in its own sweep's workdir, DONE there,
+  a carried DONE of either sweep skipped, a run named twice run once."""
+  root, carried = str(tmp_path / "sweeps"), tmp_path / "carried"
+  finished = carried / "aux_tasks" / "lift-handcrafted" / "seed_0"
+  finished.mkdir(parents=True)
+  (finished / "DONE").write_text(json.dumps({"summary": {"env_steps": 1000}}))
+  launcher, calls = _fake([0, 0], 1000)
+  lines = []
+  result = run_sweep.run_sweep(
+      "inputs:lift-state,aux_tasks:lift-none,aux_tasks:lift-handcrafted,inputs:lift-state", 1,
+      root, budget_env_steps=1000, num_envs=16, launcher=launcher, parallel=2,
+      carried_root=str(carried), out=lines.append)
+  assert "3 runs x 1 seeds = 3 jobs, 1000 env steps x 16 envs each, 2 at once" in lines[0], lines
+  assert sorted(result["done"]) == ["aux_tasks/lift-none/seed_0", "inputs/lift-state/seed_0"]
+  assert result["skipped"] == ["aux_tasks/lift-handcrafted/seed_0"], result
+  workdirs = sorted(a for argv in calls for a in argv if a.startswith("--workdir="))
+  assert workdirs == ["--workdir=" + os.path.join(root, "aux_tasks", "lift-none", "seed_0"),
+                      "--workdir=" + os.path.join(root, "inputs", "lift-state", "seed_0")]
+  for sweep, run in (("inputs", "lift-state"), ("aux_tasks", "lift-none")):
+    with open(os.path.join(root, sweep, run, "seed_0", "DONE")) as f:
+      assert json.load(f)["summary"]["env_steps"] == 1000
+  assert any(l.startswith("[1/3] inputs/lift-state/seed_0: done in") for l in lines), lines
+  # One sweep's slices keep the plain names.
+  launcher, calls = _fake([0, 0], TOY_STEPS)
+  result = run_sweep.run_sweep("toy:uniform,toy:sacq_improved", 1, str(tmp_path / "toy"),
+                               launcher=launcher)
+  assert sorted(result["done"]) == ["point_mass-sacq_improved/seed_0", "point_mass-uniform/seed_0"]
+
+
+@pytest.mark.parametrize("spec, message", [("inputs:lift:small,", "empty slice"),
+                                           ("inputs:lift:small,nope:lift", "unknown sweep"),
+                                           ("inputs:lift:small,aux_tasks:nope", "unknown slice")])
+def test_a_bad_part_of_a_slice_list_is_refused(spec, message):
+  with pytest.raises(ValueError, match=message):
+    run_sweep.run_sweep(spec, 1, "/nonexistent", launcher=_never)
+
+
+def test_a_sweep_deadline_is_shared_by_jobs_that_start_late(tmp_path, monkeypatch):
+  """--stop_after_s is the sweep's: a job launched later gets what is left of it, and none
+  starts with less than --min_job_s left."""
+  clock = [1000.0]
+  monkeypatch.setattr(run_sweep.time, "time", lambda: clock[0])
+  calls = []
+
+  def launcher(argv, log_path, env=None):  # each job takes 300 s of the clock, then stops early
+    calls.append(argv)
+    clock[0] += 300.0
+    return subprocess.CompletedProcess(argv, 0, stdout=json.dumps({"env_steps": 256}), stderr="")
+
+  lines = []
+  result = run_sweep.run_sweep("toy", 2, str(tmp_path), launcher=launcher, out=lines.append,
+                               stop_after_s=700.0, min_job_s=150.0)
+  stops = [[a for a in argv if a.startswith("--stop_after_s=")] for argv in calls]
+  assert stops == [["--stop_after_s=700"], ["--stop_after_s=400"]], stops
+  # 100 s left for the third and fourth: not started, and they resume next time.
+  assert len(result["incomplete"]) == 4 and not result["failed"], result
+  assert sum("not started, 100 s left of the sweep's 700 s" in l for l in lines) == 2, lines
+  with pytest.raises(ValueError, match="stop_after_s and min_job_s must be >= 0"):
+    run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=_never, stop_after_s=-1.0)

@@ -177,9 +177,11 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   for w in ("rep_monet", "rep_beta_vae_disentangled", "rep_beta_vae_disentangled_beta4",
             "rep_beta_vae_entangled_sizesmall"):
     (runs / w).mkdir(parents=True)
-  # The Small slice of the aux-task study; MONet's Small range is there already.
+  # The Small slices of the inputs and aux-task studies as one queue; MONet's Small range is
+  # there already.
   (runs / "rep_monet" / "range_small.json").write_text("{}")
-  proc = _suite(tmp_path, runs, tmp_path / "out", "study", STUDY="aux_tasks:lift:small",
+  proc = _suite(tmp_path, runs, tmp_path / "out", "study",
+                STUDY="inputs:lift:small,aux_tasks:lift:small",
                 LINK_beta_vae_disentangled="rep_beta_vae_disentangled_beta4",
                 STUDY_FLAGS="--override=updates_per_iteration=32 --eval_every_chunks=5",
                 STUDY_ENVS="1024", PATH="%s:%s" % (bindir, os.environ["PATH"]))
@@ -195,6 +197,12 @@ def test_study_links_the_chosen_workdirs(tmp_path):
   assert ("--extra_flag=--override=updates_per_iteration=32 --extra_flag=--eval_every_chunks=5"
           in sweep_call[0])
   assert "--budget_num_envs=1024" in sweep_call[0].split()
+  assert "--sweep=inputs:lift:small,aux_tasks:lift:small" in sweep_call[0].split()
+  plots = [c for c in (tmp_path / "calls.log").read_text().splitlines() if "plot.py" in c]
+  assert [[a for a in c.split() if a.startswith("--sweep=") or a.startswith("--out=")]
+          for c in plots] == [["--sweep=%s" % s, "--out=%s/suite_figures/%s" % (runs, f)]
+                              for s, f in (("inputs:lift:small", "inputs_lift_small"),
+                                           ("aux_tasks:lift:small", "aux_tasks_lift_small"))]
   # The embedding ranges the slice's generated tasks need and lack (run_sweep.py
   # --missing_ranges), each computed once: not MONet's (there) nor the Transporter's (no
   # checkpoint), the untrained models' too.
