@@ -1,7 +1,7 @@
 #!/bin/bash
 # Session 50: does a warm-started run compile its training program more than once? (CPU, tiny)
 set -euo pipefail
-cd /work/main
+cd "$(dirname "$0")/../../.."  # the repository root
 export XLA_FLAGS=--xla_cpu_use_fusion_emitters=false JAX_PLATFORMS=cpu
 tiny="--override=policy_torso_size=16 --override=policy_head_size=16 --override=critic_torso_size=16
   --override=critic_head_size=16 --override=batch_size=4 --override=min_replay_steps=16
