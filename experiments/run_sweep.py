@@ -257,8 +257,9 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
               min_job_s: float = 0.0) -> Dict[str, Any]:
   """Runs every (run, seed) of `spec` (one slice, or several comma-separated as one queue);
   returns {'done', 'skipped', 'failed', 'incomplete'} (lists of 'run/seed_k', or
-  'sweep/run/seed_k' when `spec` spans several sweeps), and 'stopped_by' (the signal's name) when Ctrl-C or SIGTERM stopped
-  the sweep: no job starts after it, and the running ones save and stop.
+  'sweep/run/seed_k' when `spec` spans several sweeps), and 'stopped_by' (the signal's name)
+  when Ctrl-C or SIGTERM stopped the sweep: no job starts after it, and the running ones save
+  and stop.
 
   parallel: jobs at once (threads, each waiting on its own train_agent subprocess); they share
   the machine's accelerator (on a GPU, CUDA MPS lets their kernels overlap).
@@ -520,6 +521,9 @@ def main(argv):
     raise app.UsageError("--seeds must be >= 1 (seeds 0 .. N-1 per run), got %d" % FLAGS.seeds)
   if FLAGS.first_seed < 0:
     raise app.UsageError("--first_seed must be >= 0, got %d" % FLAGS.first_seed)
+  if FLAGS.stop_after_s < 0 or FLAGS.min_job_s < 0:
+    raise app.UsageError("--stop_after_s and --min_job_s must be >= 0, got %g and %g" %
+                         (FLAGS.stop_after_s, FLAGS.min_job_s))
   try:
     resolve_all(FLAGS.sweep, extra)
   except ValueError as e:
