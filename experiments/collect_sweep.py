@@ -152,12 +152,14 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
         if evaluated != after:
           span += " (last evaluated at %d)" % evaluated
         warm = os.path.isfile(os.path.join(src, "warm_start.npz"))
+        finished = os.path.isfile(os.path.join(src, "DONE"))
         shown = shown_as + src[len(returned):] if shown_as else src
         line = "%s %s: %s; %s; warm start %s%s%s" % (
             time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), shown, span,
             ", ".join("%s +%d rows" % kv for kv in added.items()),
-            "replaced" if warm else "NOT returned (the next visit starts it anew)",
-            "; DONE" if os.path.isfile(os.path.join(src, "DONE")) else "",
+            "replaced" if warm else "not returned (finished: the carried one stays)"
+            if finished else "NOT returned (the next visit starts it anew)",
+            "; DONE" if finished else "",
             "; " + note if note else "")
         with open(os.path.join(dst, "visits.txt"), "a") as f:
           f.write(line + "\n")

@@ -95,12 +95,26 @@ def test_a_run_goes_on_in_a_later_visit_from_its_warm_start(tmp_path, monkeypatc
   with open(os.path.join(workdir2, "train_agent.log")) as f:
     assert "warm start from %s" % os.path.join(seed_dir, "warm_start.npz") in f.read()
   assert [s for s, _ in _rows(os.path.join(workdir2, "episodes.csv"))] == [512]
+  _export(workdir2)  # (the pack exports every run's warm start, a finished one's too)
   collect_sweep.collect(visit2, carried, out=lines.append)
   steps = _rows(os.path.join(seed_dir, "episodes.csv"))
   assert [s for s, _ in steps] == [256, 512] and steps[1][1] > steps[0][1]
   assert os.path.isfile(os.path.join(seed_dir, "DONE"))
   with open(os.path.join(seed_dir, "visits.txt")) as f:
     assert len(f.read().splitlines()) == 2
+
+  # A finished run whose DONE was not returned (packs before session 50 left it behind): the
+  # next visit starts it from its warm start, which has the budget already, so it trains no
+  # chunk and writes DONE; that visit's return, folded in, brings the DONE.
+  os.remove(os.path.join(seed_dir, "DONE"))
+  visit2b = str(tmp_path / "visit2b")
+  result = run_sweep.run_sweep("toy:uniform", 1, visit2b, carried_root=carried)
+  assert result["done"] == ["point_mass-uniform/seed_0"], result
+  lines = []
+  assert collect_sweep.collect(visit2b, carried, out=lines.append) == 1
+  assert os.path.isfile(os.path.join(seed_dir, "DONE")) and "; DONE" in lines[0], lines
+  assert "warm start not returned (finished: the carried one stays)" in lines[0], lines
+  assert [s for s, _ in _rows(os.path.join(seed_dir, "episodes.csv"))] == [256, 512]
 
   # Visit 3: nothing left to run.
   result = run_sweep.run_sweep("toy:uniform", 1, str(tmp_path / "visit3"), carried_root=carried,
