@@ -39,12 +39,13 @@ else
   tree=$( { git ls-files -z; git ls-files -z --others --exclude-standard; } \
           | xargs -0 -r stat -c %s 2>/dev/null | awk '{s += $1} END {print s + 0}')
   device=$(du -sb .device | cut -f1)
-  room=$(( ${CARRY_LIMIT_BYTES:-67108864} - tree - ${CARRY_MARGIN_BYTES:-3000000} ))
+  limit=${CARRY_LIMIT_BYTES:-67108864}
+  room=$(( limit - tree - ${CARRY_MARGIN_BYTES:-3000000} ))
   if [ "$room" -lt 1000000 ]; then
     echo "the tree ($tree bytes) leaves no room for the warp bundle under the carry limit" >&2
     exit 1
   fi
-  if [ $(( tree + device )) -gt "${CARRY_LIMIT_BYTES:-67108864}" ]; then
+  if [ $(( tree + device )) -gt "$limit" ]; then
     echo "the tree ($tree bytes) and .device/ ($device bytes) come to more than the carry limit" \
          "in one call: take files out of the tree (git rm; history keeps them)" >&2
     exit 1
