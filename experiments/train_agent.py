@@ -37,8 +37,9 @@ flags.DEFINE_string("workdir", "runs/{task}_{inputs}_{scheduler}_seed{seed}",
                     "output and checkpoint directory ({task}, {inputs}, {scheduler}, {seed} are "
                     "filled in); re-running on the same workdir resumes")
 flags.DEFINE_float("checkpoint_every_s", 300.0, "seconds between checkpoints")
-flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop after this many seconds from launch "
-                   "(build and compile included; 0: never); "
+flags.DEFINE_float("stop_after_s", 0.0, "checkpoint and stop by this many seconds from launch "
+                   "(build and compile included; 0: never): no chunk starts that would end past "
+                   "it, judged by the last chunk of its kind (evaluating or not); "
                    "with it set, a due in-training evaluation checkpoints first and is skipped "
                    "once the run is past its stop")
 flags.DEFINE_integer("eval_every_chunks", 0, "greedy main-task evaluation every N chunks (0: off)")

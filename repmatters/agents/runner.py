@@ -128,7 +128,11 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
   per member in the workdirs' order, all at the same env steps.
 
   stop_after_s: seconds from this call (the env's build, the restore and the first chunk's
-  compile included) after which the run checkpoints and stops at the end of a chunk.
+  compile included) by which the run checkpoints and stops at the end of a chunk: after the
+  first chunk, it also stops before a chunk that would end past it, judged by how long the
+  last chunk of the same kind took (with its evaluation and logging; a chunk that evaluates
+  and one that does not are timed apart), so a deadline shared by many jobs is kept to within
+  a chunk's misestimate rather than overrun by a whole chunk.
   Ctrl-C or SIGTERM does the same (stop_signals.py; again: stop at once); the summary then
   names the signal under 'stopped_by'.
 
@@ -270,7 +274,9 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                unit="step", unit_scale=True, dynamic_ncols=True,
                desc="%d seeds" % size if size > 1 else None)
   last_save = time.time()
-  past_stop = lambda: bool(stop_after_s) and time.time() - launched > stop_after_s
+  # past_stop(ahead): would the run be past its stop ahead s from now?
+  past_stop = lambda ahead=0.0: bool(stop_after_s) and time.time() + ahead - launched > stop_after_s
+  iteration_s: Dict[bool, float] = {}  # the last timed loop iteration's s, by whether it evaluated
   summaries: List[Dict[str, Any]] = [{"env_steps": float(env_steps())} for _ in workdirs]
   chunks = 0
   success_column = ("eval/success" if trainer.config.scheduler == "uniform"
@@ -287,6 +293,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
         steps_before = env_steps()
         updates_before = int(view(state.learner.num_updates, 0))
         chunk_start = time.time()
+        evaluated = False
         state, metrics = trainer.chunk(state)
         summaries = [train_lib.summarize_chunk(view(metrics, k), trainer.task_names)
                      for k in range(size)]
@@ -323,6 +330,7 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
                 eval_keys, trainer.config.eval_envs, tasks=main,
                 q_table=state.scheduler.q_table, unscheduled_too=True)
             rows = [("eval/scheduled_", 0), ("eval/", 1)]
+          evaluated = True
           for k in range(size):
             member = view(results, k)
             for prefix, row in rows:
@@ -342,7 +350,12 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
           success = min(r[success_column] for r in rates)
           if success >= stop_at_success:
             reached = {"reached_success": success, "reached_after_s": time.time() - launched}
-        out_of_time = past_stop() or stop.requested is not None or bool(reached)
+        if chunks > 1:  # the first chunk's time is mostly its compile
+          iteration_s[evaluated] = time.time() - chunk_start
+        next_evaluates = bool(eval_every_chunks) and (chunks + 1) % eval_every_chunks == 0
+        next_s = iteration_s.get(next_evaluates, iteration_s.get(False, 0.0))
+        no_room = not done and not past_stop() and past_stop(next_s)
+        out_of_time = past_stop() or no_room or stop.requested is not None or bool(reached)
         if not saved and (done or out_of_time or time.time() - last_save > checkpoint_every_s):
           save()
           last_save = time.time()
@@ -354,7 +367,9 @@ def run_training(spec: experiment.Spec, workdir: Union[str, Sequence[str]],
         if out_of_time:
           logging.info("stopping after %.0f s at %d env steps%s; checkpoint saved (run it again "
                        "to resume)", time.time() - launched, env_steps(),
-                       " (%s)" % stop.requested if stop.requested else "")
+                       " (%s)" % stop.requested if stop.requested else
+                       " (the next chunk, about %.0f s, would end past the %.0f s stop)"
+                       % (next_s, stop_after_s) if no_room else "")
           break
       if chunks == 0 and checkpointers[0].latest_step() is None:
         save()

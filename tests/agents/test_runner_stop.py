@@ -1,4 +1,5 @@
-"""run_training with --stop_after_s: a due evaluation never costs the chunk before it."""
+"""run_training with --stop_after_s: a due evaluation never costs the chunk before it, and no
+chunk starts that would end past the stop."""
 
 import csv
 import dataclasses
@@ -71,6 +72,43 @@ def test_the_stop_clock_counts_from_launch(tmp_path, monkeypatch):
   out = runner.run_training(SPEC, str(tmp_path / "run"), 3 * PER_CHUNK, stop_after_s=50.0,
                             progress=False)
   assert out["chunks_run"] == 1 and out["env_steps"] == PER_CHUNK
+
+
+def _chunks_that_take(seconds, shift, monkeypatch):
+  """Each chunk takes `seconds` more on runner's clock (shifted by shift[0])."""
+  monkeypatch.setattr(runner, "time", types.SimpleNamespace(time=lambda: time.time() + shift[0]))
+  make_train = runner.train_lib.make_train
+
+  def make_slow_train(*args, **kwargs):
+    trainer = make_train(*args, **kwargs)
+    chunk = trainer.chunk
+
+    def slow_chunk(state):
+      shift[0] += seconds
+      return chunk(state)
+
+    return dataclasses.replace(trainer, chunk=slow_chunk)
+
+  monkeypatch.setattr(runner.train_lib, "make_train", make_slow_train)
+
+
+def test_a_run_stops_before_a_chunk_that_would_end_past_its_stop(tmp_path, monkeypatch, caplog):
+  # Chunks of 1,000 s against a 3,500 s stop: the third ends at about 3,000 s and the fourth
+  # would end at 4,000, so the run stops after three (the plain check would run a fourth,
+  # ending 500 s late). The real seconds of the CPU build and compile are far below 500.
+  shift = [0.0]
+  _chunks_that_take(1000.0, shift, monkeypatch)
+  workdir = str(tmp_path / "run")
+  with caplog.at_level("INFO"):
+    out = runner.run_training(SPEC, workdir, 6 * PER_CHUNK, checkpoint_every_s=1e9,
+                              stop_after_s=3500.0, progress=False)
+  assert out["chunks_run"] == 3 and out["env_steps"] == 3 * PER_CHUNK
+  assert _steps(workdir) == [3 * PER_CHUNK]
+  assert "(the next chunk, about 1000 s, would end past the 3500 s stop)" in caplog.text
+  # Resumed with room for the rest, the run goes on and stops at its budget as ever.
+  shift[0] = 0.0
+  again = runner.run_training(SPEC, workdir, 4 * PER_CHUNK, stop_after_s=1e6, progress=False)
+  assert again["env_steps"] == 4 * PER_CHUNK
 
 
 def test_ctrl_c_saves_the_chunk_under_way_and_stops(tmp_path, monkeypatch):
