@@ -21,6 +21,11 @@ population beside a seed 0 that ran alone: --first_seed=1 --seeds=2 --population
 Several slices, comma-separated, make one queue: a job slot that one slice's finished run frees
 goes to the next slice's run at once (their workdirs and DONE files stay per sweep; job names
 then start with the sweep's name, e.g. aux_tasks/lift-none/seed_0).
+A run that is another sweep's run under a second name (the same train_agent flags but the
+workdir, e.g. aux_tasks' lift-handcrafted and inputs' lift-state, or scheduling's 4- and
+32-task improved-scheduler runs and aux_tasks' MONet Small and Medium) trains once: when the
+other is done (under --root or --carried_root), its CSVs, experiment.json and DONE (which then
+names the source) are copied in; in one queue, the later of the two waits for the first.
 --parallel=N runs N jobs at once on this machine's GPU; start the CUDA MPS daemon first
 (`nvidia-cuda-mps-control -d`) so their kernels overlap (measured on an H100, BUILD_NOTES.md:
 three 256-env MPO runs gave 21k env-steps/s together against 14.8k for one alone).
@@ -31,6 +36,7 @@ import dataclasses
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -203,6 +209,24 @@ def job_key(run, seeds: Sequence[int], sweep_name: str = "") -> str:
   return "%s%s/seeds_%d-%d" % (prefix, run.name, seeds[0], seeds[-1])
 
 
+def experiment_of(argv: Sequence[str]) -> Tuple[str, ...]:
+  """What a job trains whatever sweep it is in: its train_agent argv without the workdir (a
+  run of one sweep can be another's, e.g. aux_tasks' lift-handcrafted and inputs' lift-state)."""
+  return tuple(a for a in argv if not a.startswith("--workdir="))
+
+
+def copy_finished(source: str, workdir: str) -> None:
+  """A finished run's logs (CSVs), spec record and DONE into `workdir`, whose DONE names the
+  source (no checkpoint or warm start: `workdir` is finished, not resumable)."""
+  os.makedirs(workdir, exist_ok=True)
+  for name in sorted(os.listdir(source)):
+    if name.endswith(".csv") or name == "experiment.json":
+      shutil.copy2(os.path.join(source, name), os.path.join(workdir, name))
+  done = read_json(os.path.join(source, DONE_FILE))
+  done["copied_from"] = source
+  write_json(os.path.join(workdir, DONE_FILE), done)
+
+
 def resolve_all(spec: str, extra_representations: Sequence[str] = ()):
   """'a:x,b:y' -> [(sweep, run)] of every slice in order, each run once; ValueError on an
   unknown sweep or slice, or an empty part."""
@@ -302,6 +326,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
     jobs = [(sweep, run, tuple(seed_range)) for sweep, run in pairs]
   else:
     jobs = [(sweep, run, (seed,)) for sweep, run in pairs for seed in seed_range]
+  registry = sweeps.registry(extra_representations)
   budgets = sorted({(b.env_steps, b.num_envs) for b in (budget_of(sw) for sw, _ in pairs)})
   result = {"done": [], "skipped": [], "failed": [], "incomplete": []}
   lock = threading.Lock()
@@ -327,22 +352,42 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       if failed.pop(key, None) is not None:
         write_json(failed_path, failed)
 
-  def one_job(k: int, sweep, run, seeds: Sequence[int]) -> Optional[str]:
+  def job_argv(sweep, run, seeds: Sequence[int]) -> Tuple[List[str], List[str]]:
+    """(train_agent argv, workdirs) of one job."""
+    sweep_dir = os.path.join(root, sweep.name)
+    workdirs = [os.path.join(sweep_dir, run.name, "seed_%d" % seed) for seed in seeds]
+    if population:
+      argv = run.train_flags(seeds[0], budget_of(sweep),
+                             os.path.join(sweep_dir, run.name, "seed_{seed}"),
+                             representation_root) + ["--num_seeds=%d" % len(seeds)]
+    else:
+      argv = run.train_flags(seeds[0], budget_of(sweep), workdirs[0], representation_root)
+    return argv + ["--progress=false"] + list(extra_flags), workdirs
+
+  def same_experiment(sweep, run, seed: int) -> List[str]:
+    """Workdirs (under root, then carried_root) of the same experiment as (run, seed) in the
+    other sweeps."""
+    mine = experiment_of(job_argv(sweep, run, (seed,))[0])
+    found = []
+    for other in registry.values():
+      for other_run in other.runs if other.name != sweep.name else ():
+        if experiment_of(job_argv(other, other_run, (seed,))[0]) == mine:
+          found += [os.path.join(base, other.name, other_run.name, "seed_%d" % seed)
+                    for base in (root, carried_root) if base]
+    return found
+
+  def one_job(k: int, sweep, run, seeds: Sequence[int], twin: str = "") -> Optional[str]:
     """Runs or skips one job (a seed, or with `population` all seeds of a run in one
-    train_agent); returns its result category (None: dry run or cancelled)."""
+    train_agent); returns its result category (None: dry run or cancelled). A `twin` (the
+    name of an earlier job of the queue that trains the same experiment) never launches: it
+    takes that job's results once they are done."""
     budget = budget_of(sweep)
     sweep_dir = os.path.join(root, sweep.name)
     failed_path = os.path.join(sweep_dir, FAILED_FILE)
     key = job_key(run, seeds)  # (failed.json is the sweep's own)
-    workdirs = [os.path.join(sweep_dir, run.name, "seed_%d" % seed) for seed in seeds]
+    argv, workdirs = job_argv(sweep, run, seeds)
     carried = [os.path.join(carried_root, sweep.name, run.name, "seed_%d" % seed)
                for seed in seeds] if carried_root else []
-    if population:
-      argv = run.train_flags(seeds[0], budget, os.path.join(sweep_dir, run.name, "seed_{seed}"),
-                             representation_root) + ["--num_seeds=%d" % len(seeds)]
-    else:
-      argv = run.train_flags(seeds[0], budget, workdirs[0], representation_root)
-    argv += ["--progress=false"] + list(extra_flags)
     head = "[%d/%d] %s" % (k, len(jobs), key_of(sweep, run, seeds))
     if stop.is_set():
       return None
@@ -357,6 +402,23 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
           "\n    note: %s trained with another spec than this launch asks (%s); use a new "
           "--root to train that one" % (w, c) for w, c in changed)))
       return "skipped"
+    if not any(done) and not any(checkpointed):
+      # The same experiment finished in another sweep: its results stand for this one's.
+      sources = [next((w for w in same_experiment(sweep, run, seed) if is_done(w, budget)), "")
+                 for seed in seeds]
+      if all(sources):
+        if dry_run:
+          out("%s: the same experiment as %s, done: copied from it" % (head, ", ".join(sources)))
+          return None
+        for source, w in zip(sources, workdirs):
+          copy_finished(source, w)
+        out("%s: done as %s (the same experiment), copied" % (head, ", ".join(sources)))
+        return "skipped"
+    if twin:
+      out("%s: the same experiment as %s: %s" % (
+          head, twin, "copied from it once it is done" if dry_run else
+          "not done yet, so nothing to copy (resumes next time)"))
+      return None if dry_run else "incomplete"
     problems = sweeps.check_run(run, representation_root, check_files=not dry_run)
     for w, c in changed:
       problems.append("%s has a checkpoint of another spec than this launch asks (%s), which a "
@@ -450,18 +512,32 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       signalled.set()
     pass_on(name)   # (only `launch` registers children: nothing to do for other launchers)
 
+  # A job that repeats an earlier one's experiment (another sweep's run with the same flags)
+  # waits for it instead of training it twice: it takes that job's results after the queue.
+  twin_of, first_of = {}, {}
+  for k, (sweep, run, job_seeds) in enumerate(jobs, 1):
+    what = experiment_of(job_argv(sweep, run, job_seeds)[0])
+    if what in first_of:
+      twin_of[k] = first_of[what]
+    else:
+      first_of[what] = key_of(sweep, run, job_seeds)
   with stop_signals.StopRequest("sweep %s" % spec, on_request=on_signal) as interrupt:
+    outcomes = {}
+    queue = [(k, job) for k, job in enumerate(jobs, 1) if k not in twin_of]
     if parallel == 1:
-      outcomes = []
-      for k, (sweep, run, job_seeds) in enumerate(jobs, 1):
-        outcomes.append(one_job(k, sweep, run, job_seeds))
+      for k, (sweep, run, job_seeds) in queue:
+        outcomes[k] = one_job(k, sweep, run, job_seeds)
         if stop.is_set():
           break
     else:
       with concurrent.futures.ThreadPoolExecutor(max_workers=parallel) as pool:
-        futures = [pool.submit(one_job, k, sweep, run, job_seeds)
-                   for k, (sweep, run, job_seeds) in enumerate(jobs, 1)]
-        outcomes = [f.result() for f in futures]
+        futures = {k: pool.submit(one_job, k, sweep, run, job_seeds)
+                   for k, (sweep, run, job_seeds) in queue}
+        outcomes = {k: f.result() for k, f in futures.items()}
+    for k in sorted(twin_of):
+      sweep, run, job_seeds = jobs[k - 1]
+      outcomes[k] = one_job(k, sweep, run, job_seeds, twin=twin_of[k])
+    outcomes = [outcomes.get(k) for k in range(1, len(jobs) + 1)]
   for (sweep, run, job_seeds), outcome in zip(jobs, outcomes):
     if outcome is not None:
       result[outcome] += [key_of(sweep, run, (seed,)) for seed in job_seeds]

@@ -368,18 +368,18 @@ def test_slices_of_two_sweeps_share_one_queue(tmp_path):
   """inputs:...,aux_tasks:... is one queue: each job in its own sweep's workdir, DONE there,
   a carried DONE of either sweep skipped, a run named twice run once."""
   root, carried = str(tmp_path / "sweeps"), tmp_path / "carried"
-  finished = carried / "aux_tasks" / "lift-handcrafted" / "seed_0"
+  finished = carried / "inputs" / "lift-pixels" / "seed_0"
   finished.mkdir(parents=True)
   (finished / "DONE").write_text(json.dumps({"summary": {"env_steps": 1000}}))
   launcher, calls = _fake([0, 0], 1000)
   lines = []
   result = run_sweep.run_sweep(
-      "inputs:lift-state,aux_tasks:lift-none,aux_tasks:lift-handcrafted,inputs:lift-state", 1,
+      "inputs:lift-state,aux_tasks:lift-none,inputs:lift-pixels,inputs:lift-state", 1,
       root, budget_env_steps=1000, num_envs=16, launcher=launcher, parallel=2,
       carried_root=str(carried), out=lines.append)
   assert "3 runs x 1 seeds = 3 jobs, 1000 env steps x 16 envs each, 2 at once" in lines[0], lines
   assert sorted(result["done"]) == ["aux_tasks/lift-none/seed_0", "inputs/lift-state/seed_0"]
-  assert result["skipped"] == ["aux_tasks/lift-handcrafted/seed_0"], result
+  assert result["skipped"] == ["inputs/lift-pixels/seed_0"], result
   workdirs = sorted(a for argv in calls for a in argv if a.startswith("--workdir="))
   assert workdirs == ["--workdir=" + os.path.join(root, "aux_tasks", "lift-none", "seed_0"),
                       "--workdir=" + os.path.join(root, "inputs", "lift-state", "seed_0")]
@@ -392,6 +392,72 @@ def test_slices_of_two_sweeps_share_one_queue(tmp_path):
   result = run_sweep.run_sweep("toy:uniform,toy:sacq_improved", 1, str(tmp_path / "toy"),
                                launcher=launcher)
   assert sorted(result["done"]) == ["point_mass-sacq_improved/seed_0", "point_mass-uniform/seed_0"]
+
+
+def _finish(workdir, steps):
+  """What a finished run leaves: its CSVs, spec record, DONE (and a checkpoint-sized extra)."""
+  os.makedirs(workdir, exist_ok=True)
+  for name, text in (("episodes.csv", "env_steps,success\n%d,0.5\n" % steps),
+                     ("chunks.csv", "env_steps\n%d\n" % steps),
+                     ("experiment.json", "{}"), ("warm_start.npz", "weights")):
+    with open(os.path.join(workdir, name), "w") as f:
+      f.write(text)
+  run_sweep.write_json(os.path.join(workdir, "DONE"), {"summary": {"env_steps": steps}})
+
+
+def test_the_same_experiment_in_two_sweeps_trains_once(tmp_path):
+  """aux_tasks' lift-handcrafted is inputs' lift-state (the same train_agent flags but the
+  workdir): in one queue the later one waits and takes the first one's results once it is
+  done; alone, it takes a finished twin's results (here or carried) instead of training."""
+  root = str(tmp_path / "sweeps")
+  state = os.path.join(root, "inputs", "lift-state", "seed_0")
+  handcrafted = os.path.join(root, "aux_tasks", "lift-handcrafted", "seed_0")
+  kwargs = dict(budget_env_steps=1000, num_envs=16, parallel=2)
+
+  def launcher(argv, log_path, env=None):  # a run that stops short of its budget
+    calls.append(argv)
+    return subprocess.CompletedProcess(argv, 0, stdout=json.dumps({"env_steps": 500}), stderr="")
+
+  calls, lines = [], []
+  spec = "inputs:lift-state,aux_tasks:lift-handcrafted,aux_tasks:lift-none"
+  result = run_sweep.run_sweep(spec, 1, root, launcher=launcher, out=lines.append, **kwargs)
+  assert sorted(a for argv in calls for a in argv if a.startswith("--workdir=")) == [
+      "--workdir=" + os.path.join(root, "aux_tasks", "lift-none", "seed_0"),
+      "--workdir=" + state]
+  assert sorted(result["incomplete"]) == ["aux_tasks/lift-handcrafted/seed_0",
+                                          "aux_tasks/lift-none/seed_0", "inputs/lift-state/seed_0"]
+  assert ("[2/3] aux_tasks/lift-handcrafted/seed_0: the same experiment as "
+          "inputs/lift-state/seed_0: not done yet, so nothing to copy (resumes next time)") in lines
+  assert not os.path.exists(handcrafted)
+  # The dry run says so too, and launches nothing.
+  lines = []
+  run_sweep.run_sweep(spec, 1, root, launcher=_never, out=lines.append, dry_run=True, **kwargs)
+  assert any(l.endswith("the same experiment as inputs/lift-state/seed_0: copied from it once "
+                        "it is done") for l in lines), lines
+  # The state run finishes (here its records stand in): the twin copies them, nothing trains.
+  _finish(state, 1000)
+  lines = []
+  result = run_sweep.run_sweep("aux_tasks:lift-handcrafted", 1, root, launcher=_never,
+                               out=lines.append, **kwargs)
+  assert result["skipped"] == ["lift-handcrafted/seed_0"], result
+  assert lines[1] == ("[1/1] lift-handcrafted/seed_0: done as %s (the same experiment), copied"
+                      % state), lines
+  assert sorted(os.listdir(handcrafted)) == ["DONE", "chunks.csv", "episodes.csv",
+                                             "experiment.json"]  # no warm start: it is done
+  with open(os.path.join(handcrafted, "DONE")) as f:
+    assert json.load(f) == {"summary": {"env_steps": 1000}, "copied_from": state}
+  assert run_sweep.run_sweep("aux_tasks:lift-handcrafted", 1, root, launcher=_never,
+                             **kwargs)["skipped"] == ["lift-handcrafted/seed_0"]
+  # A carried twin serves as well; a shorter one than the budget does not.
+  carried = str(tmp_path / "carried")
+  _finish(os.path.join(carried, "inputs", "lift-state", "seed_0"), 1000)
+  result = run_sweep.run_sweep("aux_tasks:lift-handcrafted", 1, str(tmp_path / "fresh"),
+                               launcher=_never, carried_root=carried, **kwargs)
+  assert result["skipped"] == ["lift-handcrafted/seed_0"], result
+  calls = []
+  run_sweep.run_sweep("aux_tasks:lift-handcrafted", 1, str(tmp_path / "fresh2"), launcher=launcher,
+                      carried_root=carried, budget_env_steps=2000, num_envs=16)
+  assert len(calls) == 1
 
 
 @pytest.mark.parametrize("spec, message", [("inputs:lift:small,", "empty slice"),
