@@ -21,6 +21,7 @@ the curves over all visits.
 import contextlib
 import csv
 import glob
+import json
 import os
 import shutil
 import sys
@@ -44,6 +45,16 @@ def _trained_steps(seed_dir: str) -> int:
     if rows:
       steps = max(steps, int(float(rows[-1]["env_steps"])))
   return steps
+
+
+def _read_json(path: str) -> Dict:
+  """A JSON object file ({} if it is not one)."""
+  try:
+    with open(path) as f:
+      value = json.load(f)
+  except ValueError:
+    return {}
+  return value if isinstance(value, dict) else {}
 
 
 def _read(path: str) -> Tuple[List[str], List[Dict[str, str]]]:
@@ -154,12 +165,21 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
         warm = os.path.isfile(os.path.join(src, "warm_start.npz"))
         finished = os.path.isfile(os.path.join(src, "DONE"))
         shown = shown_as + src[len(returned):] if shown_as else src
+        copied_from = (_read_json(os.path.join(src, "DONE")).get("copied_from", "")
+                       if finished else "")
+        if warm:
+          warm_line = "replaced"
+        elif not finished:
+          warm_line = "NOT returned (the next visit starts it anew)"
+        elif os.path.isfile(os.path.join(dst, "warm_start.npz")):
+          warm_line = "not returned (finished: the carried one stays)"
+        else:
+          warm_line = "none (finished)"
         line = "%s %s: %s; %s; warm start %s%s%s" % (
             time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), shown, span,
-            ", ".join("%s +%d rows" % kv for kv in added.items()),
-            "replaced" if warm else "not returned (finished: the carried one stays)"
-            if finished else "NOT returned (the next visit starts it anew)",
-            "; DONE" if finished else "",
+            ", ".join("%s +%d rows" % kv for kv in added.items()), warm_line,
+            "; DONE" + (" (copied from %s, the same experiment)" % copied_from
+                        if copied_from else "") if finished else "",
             "; " + note if note else "")
         with open(os.path.join(dst, "visits.txt"), "a") as f:
           f.write(line + "\n")

@@ -211,3 +211,18 @@ def test_the_visit_line_says_the_steps_trained_not_only_the_last_evaluation(tmp_
   lines = []
   collect_sweep.collect(str(visit), str(tmp_path / "into"), out=lines.append)
   assert "run_a/seed_0: 300 -> 400 env steps;" in lines[0], lines
+
+
+def test_a_run_copied_from_its_twin_says_so(tmp_path):
+  """A run run_sweep copied from the same experiment in another sweep comes back finished with
+  no warm start of its own: the visit line names the source and wants none."""
+  visit = tmp_path / "visit"
+  seed = visit / "aux_tasks/lift-handcrafted/seed_0"
+  _write(str(seed / "episodes.csv"), [(100, 1.0, 0), (200, 2.0, 1)])
+  (seed / "DONE").write_text(json.dumps({"summary": {"env_steps": 200},
+                                         "copied_from": "runs/x/inputs/lift-state/seed_0"}))
+  lines = []
+  assert collect_sweep.collect(str(visit), str(tmp_path / "into"), out=lines.append) == 1
+  assert ("warm start none (finished); DONE (copied from runs/x/inputs/lift-state/seed_0, the "
+          "same experiment)") in lines[0], lines
+  assert os.path.isfile(tmp_path / "into/aux_tasks/lift-handcrafted/seed_0/DONE")
