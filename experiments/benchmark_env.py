@@ -13,14 +13,12 @@ import json
 import time
 
 from absl import app, flags
-import jax
-import jax.numpy as jnp
 
 from repmatters import flag_checks
 from repmatters import output_paths
-from repmatters import sim
 
-_TASK = flags.DEFINE_enum("task", "lift", list(sim.TASK_DOMAINS), "task domain")
+# jax and MuJoCo (5-15 s to import) come in main, after the flag checks: a bad flag fails at once.
+_TASK = flags.DEFINE_string("task", "lift", "task domain: lift | push | stack")
 _NUM_ENVS = flags.DEFINE_integer("num_envs", 4096, "parallel envs")
 _STEPS = flags.DEFINE_integer("steps", 100, "env steps per timed run")
 _IMPL = flags.DEFINE_enum("impl", "auto", ["auto", "jax", "warp"], "MJX backend")
@@ -34,6 +32,12 @@ _JSON = flags.DEFINE_string("json_out", None, "append the result as a JSON line 
 def main(_):
   flag_checks.at_least_one(_NUM_ENVS, _STEPS, _REPEATS)
   output_paths.make_folder_for(_JSON.value)
+  import jax  # pylint: disable=g-import-not-at-top
+  import jax.numpy as jnp  # pylint: disable=g-import-not-at-top
+  from repmatters import sim  # pylint: disable=g-import-not-at-top
+  if _TASK.value not in sim.TASK_DOMAINS:
+    raise app.UsageError("--task=%s: not a task domain (%s)" % (_TASK.value,
+                                                               " | ".join(sim.TASK_DOMAINS)))
   overrides = {}
   if _TIMESTEP.value:
     overrides["timestep"] = _TIMESTEP.value

@@ -17,15 +17,12 @@ import json
 import time
 
 from absl import app, flags
-import jax
-import jax.numpy as jnp
 
-from repmatters import device_memory
 from repmatters import flag_checks
 from repmatters import output_paths
-from repmatters.agents import experiment
-from repmatters.agents import learner as learner_lib
 
+# jax, MuJoCo and the learner (5-15 s to import) come after the flag checks: a bad flag fails at
+# once (main imports them; the functions below run after it has).
 _TASK = flags.DEFINE_string("task", "lift", "lift | stack | push | point_mass (observation and "
                             "action sizes)")
 _NUM_TASKS = flags.DEFINE_list("num_tasks", ["0"], "task heads K to time (0: the task's own)")
@@ -39,6 +36,8 @@ _JSON = flags.DEFINE_string("json_out", None, "append each result as a JSON line
 def random_batch(key, example_obs, batch_size: int, length: int, num_tasks: int,
                  action_size: int):
   """A learner batch [B, L+1, ...] of random observations shaped like `example_obs`."""
+  import jax  # pylint: disable=g-import-not-at-top
+  import jax.numpy as jnp  # pylint: disable=g-import-not-at-top
   keys = jax.random.split(key, len(example_obs) + 3)
   obs = {name: jax.random.normal(k, (batch_size, length) + x.shape, jnp.float32)
          for k, (name, x) in zip(keys, sorted(example_obs.items()))}
@@ -53,6 +52,10 @@ def random_batch(key, example_obs, batch_size: int, length: int, num_tasks: int,
 def measure(config, example_obs, num_tasks: int, action_size: int, updates: int,
             calls: int) -> dict:
   """Updates/s of `updates`-update jitted calls of the learner with K = num_tasks heads."""
+  import jax  # pylint: disable=g-import-not-at-top
+  import jax.numpy as jnp  # pylint: disable=g-import-not-at-top
+  from repmatters import device_memory  # pylint: disable=g-import-not-at-top
+  from repmatters.agents import learner as learner_lib  # pylint: disable=g-import-not-at-top
   if updates < 1 or calls < 1:
     raise ValueError("--updates_per_call and --calls must be >= 1")
   learner = learner_lib.make_learner(config, num_tasks, action_size)
@@ -95,6 +98,9 @@ def main(_):
                          % (tasks, samples))
   flag_checks.at_least_one(_UPDATES, _CALLS)
   output_paths.make_folder_for(_JSON.value)
+  import jax  # pylint: disable=g-import-not-at-top
+  import jax.numpy as jnp  # pylint: disable=g-import-not-at-top
+  from repmatters.agents import experiment  # pylint: disable=g-import-not-at-top
   spec = experiment.Spec(task=_TASK.value, overrides=list(_OVERRIDE.value), physics="jax")
   config, env, inputs = experiment.build(spec)
   # Shapes only: nothing of the env runs.

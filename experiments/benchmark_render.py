@@ -24,15 +24,12 @@ import time
 
 from absl import app
 from absl import flags
-import jax
-import jax.numpy as jnp
 
-from repmatters import device_memory
 from repmatters import flag_checks
 from repmatters import output_paths
-from repmatters import render
-from repmatters import sim
-from repmatters.sim import scene
+
+# jax, MuJoCo and the renderer (5-15 s to import) come after the flag checks: a bad flag fails at
+# once (main imports them; the functions below run after it has).
 
 _NUM_ENVS = flags.DEFINE_integer("num_envs", 4096, "batch size (envs)")
 _IMAGE_SIZE = flags.DEFINE_integer("image_size", 64, "square image size")
@@ -51,6 +48,7 @@ _JSON_OUT = flags.DEFINE_string("json_out", "", "append one JSON line of results
 
 
 def _camera_names():
+  from repmatters.sim import scene  # pylint: disable=g-import-not-at-top
   spec = _CAMERAS.value.strip()
   if spec.isdigit():
     return scene.CAMERA_NAMES[:int(spec)]
@@ -58,6 +56,8 @@ def _camera_names():
 
 
 def _peak_memory() -> str:
+  import jax  # pylint: disable=g-import-not-at-top
+  from repmatters import device_memory  # pylint: disable=g-import-not-at-top
   dev = jax.devices()[0]
   if dev.platform != "gpu":
     return "n/a (%s)" % dev.platform
@@ -70,6 +70,8 @@ def _chunked(fn, num_envs: int, chunk: int):
 
   Chunks are cut from render.Poses (MJX-Warp Data cannot be split per world).
   """
+  import jax  # pylint: disable=g-import-not-at-top
+  from repmatters import render  # pylint: disable=g-import-not-at-top
   vfn = jax.vmap(fn, in_axes=(None, 0))
   if not chunk or chunk >= num_envs:
     return vfn
@@ -86,6 +88,7 @@ def _chunked(fn, num_envs: int, chunk: int):
 
 
 def _time(fn, *args, repeats: int):
+  import jax  # pylint: disable=g-import-not-at-top
   out = fn(*args)
   jax.block_until_ready(out)
   t = time.perf_counter()
@@ -99,6 +102,9 @@ def main(argv):
   del argv
   flag_checks.at_least_one(_NUM_ENVS, _IMAGE_SIZE, _STEPS, _REPEATS)
   output_paths.make_folder_for(_JSON_OUT.value)
+  import jax  # pylint: disable=g-import-not-at-top
+  from repmatters import render  # pylint: disable=g-import-not-at-top
+  from repmatters import sim  # pylint: disable=g-import-not-at-top
   n, size = _NUM_ENVS.value, _IMAGE_SIZE.value
   cams = _camera_names()
   chunk = _CHUNK.value
@@ -155,6 +161,8 @@ def main(argv):
 
 def _physics(env, renderer, state, result):
   """Times env steps with and without rendering in one jitted lax.scan."""
+  import jax  # pylint: disable=g-import-not-at-top
+  import jax.numpy as jnp  # pylint: disable=g-import-not-at-top
   n, chunk = _NUM_ENVS.value, _CHUNK.value
   mx = env.mjx_model
 
