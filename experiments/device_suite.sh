@@ -17,12 +17,14 @@
 #   popbench              benchmark_agent.py: training throughput of populations $POP_SIZES
 #   learnerbench          benchmark_learner.py: the learner update alone ($LB_TASKS heads)
 #   unpack                restores checkpoints (and compile caches) of an earlier visit's pack
-#                         (carried as runs/carry/)
+#                         (carried as runs/carry/, or CKPT_PARTS_DIR="d1 d2 ...": a cache's parts
+#                         carried one directory per call are joined across them)
 #   pack                  $RUNS' CSVs, JSONs, logs, newest figures and the agent workdirs' warm
 #                         starts ($RUNS/warm_starts/agent_<task>.npz, for WARM_START_DIR) into $OUT/runs.tar.gz,
 #                         each workdir's newest checkpoint into $OUT/ckpts.tar.gz.part* (15 MB parts;
 #                         8 files return), and the compile caches into $OUT/cache.tar.gz
-#                         (in 15 MB parts when bigger).
+#                         (in 15 MB parts when bigger; PACK_CACHE_DIRS=cache/jax for XLA's
+#                         alone; left behind, and said, where the return has no room for them).
 # Compiled programs persist in $RUNS/cache: JAX's compilation cache (programs that took over
 # $CACHE_MIN_COMPILE_S s to compile) and MuJoCo Warp's kernel cache, so that a later visit that
 # carries them back skips the compiles (minutes on a fresh machine: session 5, H100, the lift
@@ -417,13 +419,18 @@ run_stage() {
       # Checkpoints a previous visit packed ($OUT/ckpts.tar.gz.part*), carried back as
       # $CKPT_PARTS_DIR (default runs/carry, git-ignored; several dirs separated by spaces):
       # restored under $RUNS to resume.
-      local parts found=0
+      # Compile caches: one cache.tar.gz, or the parts a pack split it into, which may be
+      # carried one directory per call (too big for one): the parts of all the directories are
+      # joined in the order of their names.
+      local parts found=0 cache_parts=()
       for parts in ${CKPT_PARTS_DIR:-runs/carry}; do
         local ckpts=0 cache=0; compgen -G "$parts/ckpts.tar.gz.part*" > /dev/null && ckpts=1
-        # The caches: the parts a pack split them into, else one cache.tar.gz.
-        local cache_files=("$parts/cache.tar.gz")
-        compgen -G "$parts/cache.tar.gz.part*" > /dev/null && cache_files=("$parts"/cache.tar.gz.part*)
-        [ -f "${cache_files[0]}" ] && cache=1
+        compgen -G "$parts/cache.tar.gz.part*" > /dev/null && cache=1 && cache_parts+=("$parts"/cache.tar.gz.part*)
+        if [ -f "$parts/cache.tar.gz" ]; then
+          cache=1
+          cat "$parts/cache.tar.gz" | tar xz -C "$RUNS" && echo "compile caches restored from $parts:" \
+            && du -sh "$RUNS"/cache/* 2>/dev/null
+        fi
         if [ $ckpts = 0 ] && [ $cache = 0 ]; then
           echo "no $parts/ckpts.tar.gz.part* or $parts/cache.tar.gz(.part*) to restore" >&2; continue
         fi
@@ -431,11 +438,21 @@ run_stage() {
         if [ $ckpts = 1 ]; then
           cat "$parts"/ckpts.tar.gz.part* | tar xz -C "$RUNS" && echo "restored from $parts:" && ls "$RUNS"
         fi
-        if [ $cache = 1 ]; then
-          cat "${cache_files[@]}" | tar xz -C "$RUNS" && echo "compile caches restored:" \
-            && du -sh "$RUNS"/cache/* 2>/dev/null
-        fi
       done
+      if [ ${#cache_parts[@]} -gt 0 ]; then
+        local sorted_parts
+        mapfile -t sorted_parts < <(for f in "${cache_parts[@]}"; do echo "$(basename "$f") $f"; done | sort | cut -d' ' -f2-)
+        # (unpacked aside first: a broken join leaves no truncated cache entry behind)
+        local aside; aside=$(mktemp -d)
+        if cat "${sorted_parts[@]}" | tar xz -C "$aside"; then
+          mkdir -p "$RUNS" && cp -a "$aside"/. "$RUNS"/ \
+            && echo "compile caches restored from ${#sorted_parts[@]} part(s):" && du -sh "$RUNS"/cache/* 2>/dev/null
+        else
+          echo "the compile cache's ${#sorted_parts[@]} part(s) do not unpack (one missing?): ${sorted_parts[*]}" >&2
+          found=0
+        fi
+        rm -rf "$aside"
+      fi
       [ $found = 1 ] ;;
     pack)
       # The measurements first: the exports below take a few seconds each (a python process
@@ -489,22 +506,40 @@ run_stage() {
        # in a later session: cat the parts | tar xz under runs/device/, then name
        # runs/device/<workdir> in the device call's carry).
        if [ "${PACK_CHECKPOINTS:-1}" = 1 ]; then
-         : > /tmp/ckpt.list
+         local list; list=$(mktemp)  # (its own: two suites may pack at once on one machine)
          for c in */checkpoints; do
            w=${c%/checkpoints}; last=$(ls "$c" | grep -E "^[0-9]+$" | sort -n | tail -1)
-           [ -n "$last" ] && echo "$c/$last" >> /tmp/ckpt.list && ls "$w"/*.json >> /tmp/ckpt.list 2>/dev/null
+           [ -n "$last" ] && echo "$c/$last" >> "$list" && ls "$w"/*.json >> "$list" 2>/dev/null
          done
          # (an earlier pack's parts go first: a smaller tarball would leave a stale last part)
-         [ -s /tmp/ckpt.list ] && rm -f "$OUT"/ckpts.tar.gz.part* \
-           && tar czf - -T /tmp/ckpt.list | split -b 15000000 - "$OUT/ckpts.tar.gz.part"
+         [ -s "$list" ] && rm -f "$OUT"/ckpts.tar.gz.part* \
+           && tar czf - -T "$list" | split -b 15000000 - "$OUT/ckpts.tar.gz.part"
+         rm -f "$list"
        fi
        # Compile caches (Warp's generated sources stay behind: its binaries and metadata
        # suffice), in parts when big (session 41, H200: stack and push, 22.4 MB packed).
        if [ "${PACK_CACHE:-1}" = 1 ] && [ -d cache ]; then
          # (tar's status is not checked: a kernel cache written while it reads still packs)
-         tar czf /tmp/cache.tar.gz --exclude="*.cu" --exclude="*.cpp" cache
-         mv /tmp/cache.tar.gz "$OUT/" && return_in_parts cache.tar.gz \
-           && echo "compile caches: $(du -sh cache | cut -f1), returned as $(cd "$OUT" && ls cache.tar.gz* | tr '\n' ' ')"
+         # (PACK_CACHE_DIRS=cache/jax: XLA's programs alone, where Warp's kernels travel
+         # built ahead of time anyway)
+         local packed; packed=$(mktemp)
+         tar czf "$packed" --exclude="*.cu" --exclude="*.cpp" ${PACK_CACHE_DIRS:-cache}
+         # Only where the return has room beside what is in $OUT already (the device tool
+         # returns at most OUT_MAX_FILES files and OUT_MAX_BYTES together, and leaves out
+         # what is over: never the runs' tarball for a cache), with OUT_RESERVE_BYTES spare
+         # for the logs that grow after the pack.
+         local size parts have_files have_bytes
+         size=$(stat -c %s "$packed"); parts=$(( (size + ${PACK_PART_BYTES:-15000000} - 1) / ${PACK_PART_BYTES:-15000000} ))
+         have_files=$(find "$OUT" -maxdepth 1 -type f ! -name 'cache.tar.gz*' | wc -l)
+         have_bytes=$(find "$OUT" -maxdepth 1 -type f ! -name 'cache.tar.gz*' -printf '%s\n' | awk '{s += $1} END {print s + 0}')
+         if [ $((have_files + parts)) -gt "${OUT_MAX_FILES:-8}" ] || \
+            [ $((have_bytes + size + ${OUT_RESERVE_BYTES:-2000000})) -gt "${OUT_MAX_BYTES:-67108864}" ]; then
+           rm -f "$packed" "$OUT"/cache.tar.gz*
+           echo "compile caches: $(du -sh cache | cut -f1), $size bytes packed in $parts part(s): left behind, no room beside the $have_files files ($have_bytes bytes) in \$OUT (the return takes ${OUT_MAX_FILES:-8} files, ${OUT_MAX_BYTES:-67108864} bytes)"
+         else
+           chmod 644 "$packed" && mv "$packed" "$OUT/cache.tar.gz" && return_in_parts cache.tar.gz \
+             && echo "compile caches: $(du -sh cache | cut -f1), returned as $(cd "$OUT" && ls cache.tar.gz* | tr '\n' ' ')"
+         fi
        fi)
       ls -la "$OUT" ;;
     *) echo "unknown stage $stage" >&2; return 2 ;;

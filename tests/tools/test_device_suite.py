@@ -117,6 +117,72 @@ def test_a_big_compile_cache_travels_in_parts(tmp_path):
   assert not [p for p in out.iterdir() if p.name.startswith("cache.tar.gz.part")]
 
 
+def test_a_cache_carried_over_several_calls_joins_its_parts(tmp_path):
+  """Parts too big to carry in one call travel in one directory each (runs/c0, runs/c1, ...):
+  unpack joins them across the directories in the order of their names; a part missing is
+  said, and the stage fails."""
+  runs = tmp_path / "visit1"
+  blob = os.urandom(40_000)
+  (runs / "cache/jax").mkdir(parents=True)
+  (runs / "cache/jax/jit_chunk-77").write_bytes(blob)
+  out = tmp_path / "out1"
+  proc = _suite(tmp_path, runs, out, "pack", PACK_PART_BYTES="16000", PACK_CHECKPOINTS="0")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  parts = sorted(p.name for p in out.iterdir() if p.name.startswith("cache.tar.gz.part"))
+  assert len(parts) == 3, parts
+  dirs = []
+  for k, name in enumerate(reversed(parts)):  # the directories' order is not the parts'
+    carry = tmp_path / "runs" / ("c%d" % k)
+    carry.mkdir(parents=True)
+    (carry / name).write_bytes((out / name).read_bytes())
+    dirs.append("runs/c%d" % k)
+  runs2 = tmp_path / "visit2"
+  proc = _suite(tmp_path, runs2, tmp_path / "out2", "unpack", CKPT_PARTS_DIR=" ".join(dirs))
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert "compile caches restored from 3 part(s)" in proc.stdout
+  assert (runs2 / "cache/jax/jit_chunk-77").read_bytes() == blob
+  os.remove(tmp_path / "runs" / "c1" / parts[1])
+  proc = _suite(tmp_path, tmp_path / "visit3", tmp_path / "out3", "unpack",
+                CKPT_PARTS_DIR=" ".join(dirs))
+  assert "the compile cache's 2 part(s) do not unpack (one missing?)" in proc.stderr, proc.stderr
+  assert not (tmp_path / "visit3" / "cache" / "jax" / "jit_chunk-77").exists()  # no half file
+
+
+def test_a_cache_with_no_room_in_the_return_stays_behind(tmp_path):
+  """The device tool returns at most 8 files and 64 MiB from $OUT and leaves out what is over:
+  a compile cache that would not fit beside the runs' tarball is not packed (said so), and an
+  earlier pack's cache parts go."""
+  runs = tmp_path / "visit1"
+  (runs / "cache/jax").mkdir(parents=True)
+  (runs / "cache/jax/jit_chunk-77").write_bytes(os.urandom(40_000))
+  (runs / "agent/chunks.csv").parent.mkdir(parents=True)
+  (runs / "agent/chunks.csv").write_text("env_steps\n1\n")
+  out = tmp_path / "out"
+  out.mkdir()
+  (out / "cache.tar.gz.partaa").write_text("stale")
+  for k in range(5):
+    (out / ("measured_%d.txt" % k)).write_text("x")
+  # With runs.tar.gz and versions.txt, 7 files: the cache's 3 parts would make 10.
+  proc = _suite(tmp_path, runs, out, "pack", PACK_PART_BYTES="16000", PACK_CHECKPOINTS="0")
+  assert proc.returncode == 0, proc.stdout + proc.stderr
+  assert "in 3 part(s): left behind, no room beside the 7 files" in proc.stdout, proc.stdout
+  assert sorted(p.name for p in out.iterdir()) == ["measured_%d.txt" % k for k in range(5)] + [
+      "runs.tar.gz", "versions.txt"]
+  # By bytes too: one part would fit the file count, not OUT_MAX_BYTES.
+  proc = _suite(tmp_path, runs, out, "pack", PACK_CHECKPOINTS="0", OUT_MAX_BYTES="30000",
+                OUT_RESERVE_BYTES="0")
+  assert "left behind, no room" in proc.stdout and not (out / "cache.tar.gz").exists()
+  proc = _suite(tmp_path, runs, out, "pack", PACK_CHECKPOINTS="0")
+  assert "returned as cache.tar.gz" in proc.stdout and (out / "cache.tar.gz").exists()
+  # XLA's programs alone (Warp's kernels travel built ahead of time).
+  (runs / "cache/warp").mkdir()
+  (runs / "cache/warp/kernel.cubin").write_text("cubin")
+  proc = _suite(tmp_path, runs, out, "pack", PACK_CHECKPOINTS="0", PACK_CACHE_DIRS="cache/jax")
+  with tarfile.open(out / "cache.tar.gz") as tar:
+    assert [n for n in tar.getnames() if n.startswith("cache/warp")] == []
+    assert "cache/jax/jit_chunk-77" in tar.getnames()
+
+
 def test_unpack_without_anything_to_restore_fails(tmp_path):
   (tmp_path / "runs" / "carry").mkdir(parents=True)
   proc = _suite(tmp_path, tmp_path / "visit", tmp_path / "out", "unpack")
