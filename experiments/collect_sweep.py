@@ -21,7 +21,6 @@ the curves over all visits.
 import contextlib
 import csv
 import glob
-import json
 import os
 import shutil
 import sys
@@ -31,6 +30,8 @@ import time
 from typing import Dict, List, Tuple
 
 from absl import app, flags
+
+import run_sweep  # (experiments/: the DONE file run_sweep writes)
 
 CSV_FILES = ("episodes.csv", "chunks.csv")
 COPIED = ("experiment.json",)  # kept from the first visit
@@ -45,16 +46,6 @@ def _trained_steps(seed_dir: str) -> int:
     if rows:
       steps = max(steps, int(float(rows[-1]["env_steps"])))
   return steps
-
-
-def _read_json(path: str) -> Dict:
-  """A JSON object file ({} if it is not one)."""
-  try:
-    with open(path) as f:
-      value = json.load(f)
-  except ValueError:
-    return {}
-  return value if isinstance(value, dict) else {}
 
 
 def _read(path: str) -> Tuple[List[str], List[Dict[str, str]]]:
@@ -165,8 +156,8 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
         warm = os.path.isfile(os.path.join(src, "warm_start.npz"))
         finished = os.path.isfile(os.path.join(src, "DONE"))
         shown = shown_as + src[len(returned):] if shown_as else src
-        copied_from = (_read_json(os.path.join(src, "DONE")).get("copied_from", "")
-                       if finished else "")
+        copied_from = (run_sweep.read_json(os.path.join(src, run_sweep.DONE_FILE), {})
+                       .get("copied_from", "") if finished else "")
         if warm:
           warm_line = "replaced"
         elif not finished:

@@ -364,14 +364,23 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
       argv = run.train_flags(seeds[0], budget_of(sweep), workdirs[0], representation_root)
     return argv + ["--progress=false"] + list(extra_flags), workdirs
 
+  experiments: Dict[Tuple[str, str, Tuple[int, ...]], Tuple[str, ...]] = {}
+
+  def experiment_key(sweep, run, seeds: Sequence[int]) -> Tuple[str, ...]:
+    """experiment_of the job's argv, worked out once per (sweep, run, seeds)."""
+    key = (sweep.name, run.name, tuple(seeds))
+    if key not in experiments:
+      experiments[key] = experiment_of(job_argv(sweep, run, seeds)[0])
+    return experiments[key]
+
   def same_experiment(sweep, run, seed: int) -> List[str]:
     """Workdirs (under root, then carried_root) of the same experiment as (run, seed) in the
     other sweeps."""
-    mine = experiment_of(job_argv(sweep, run, (seed,))[0])
+    mine = experiment_key(sweep, run, (seed,))
     found = []
     for other in registry.values():
       for other_run in other.runs if other.name != sweep.name else ():
-        if experiment_of(job_argv(other, other_run, (seed,))[0]) == mine:
+        if experiment_key(other, other_run, (seed,)) == mine:
           found += [os.path.join(base, other.name, other_run.name, "seed_%d" % seed)
                     for base in (root, carried_root) if base]
     return found
@@ -516,7 +525,7 @@ def run_sweep(spec: str, seeds: int, root: str, budget_env_steps: int = 0, num_e
   # waits for it instead of training it twice: it takes that job's results after the queue.
   twin_of, first_of = {}, {}
   for k, (sweep, run, job_seeds) in enumerate(jobs, 1):
-    what = experiment_of(job_argv(sweep, run, job_seeds)[0])
+    what = experiment_key(sweep, run, job_seeds)
     if what in first_of:
       twin_of[k] = first_of[what]
     else:
