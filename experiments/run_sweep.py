@@ -142,6 +142,11 @@ def launch_spec(argv: Sequence[str], seed: int):
       values.setdefault(MULTI_FLAGS[name], []).append(value)
     elif name == "cameras":
       values[name] = [c.strip() for c in value.split(",") if c.strip()]
+    elif name == "representation_dims":
+      try:
+        values[name] = [int(d) for d in value.split(",") if d.strip()]
+      except ValueError:
+        return None
     elif name in defaults.__dict__ and name not in FLAG_OF_FIELD:
       try:
         values[name] = int(value) if isinstance(getattr(defaults, name), int) else value

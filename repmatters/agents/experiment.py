@@ -29,6 +29,8 @@ class Spec:
   seed: int = 0
   representation_dir: str = ""
   representation_size: int = 0
+  # Indices into the full embedding, in place of a size's selection (empty: the size's own).
+  representation_dims: List[int] = dataclasses.field(default_factory=list)
   cameras: List[str] = dataclasses.field(default_factory=list)
   image_size: int = 64
   episode_length: int = 0  # 0: the env's default
@@ -146,10 +148,27 @@ def check(spec: Spec) -> None:
                     ("representation_size", 0)):
     if getattr(spec, name) < low:
       raise ValueError("--%s=%d must be >= %d" % (name, getattr(spec, name), low))
+  _check_dims(spec)
   physics_impl(spec)
   make_config(spec)
   if spec.task != "point_mass":
     sim.env.parse_overrides(spec.env_overrides)
+
+
+def _check_dims(spec: Spec) -> None:
+  dims = list(spec.representation_dims)
+  if not dims:
+    return
+  if spec.representation_size:
+    raise ValueError("--representation_dims=%s and --representation_size=%d both choose the "
+                     "embedding's dims: pass one" % (",".join(map(str, dims)),
+                                                     spec.representation_size))
+  if spec.inputs in ("state", "pixels") and spec.aux_tasks in ("handcrafted", "none"):
+    raise ValueError("--representation_dims=%s needs a representation as --inputs or "
+                     "--aux_tasks" % ",".join(map(str, dims)))
+  if any(int(d) < 0 for d in dims) or len(set(dims)) != len(dims):
+    raise ValueError("--representation_dims=%s must be distinct indices >= 0 into the full "
+                     "embedding" % ",".join(map(str, dims)))
 
 
 def _representation_name(flag: str, name: str, others: str) -> None:
@@ -209,7 +228,8 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
     if not spec.representation_dir and representations.is_trained(spec.inputs):
       raise ValueError("--inputs=%s needs --representation_dir" % spec.inputs)
     embed, _ = load_representation(spec.inputs, spec.representation_dir,
-                                   spec.representation_size or None, image_size=spec.image_size)
+                                   spec.representation_size or None, image_size=spec.image_size,
+                                   dims=spec.representation_dims or None)
   tasks = handcrafted_tasks(env)
   if spec.aux_tasks == "none":
     tasks = sparse_main_task(env)
@@ -218,13 +238,15 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
       raise ValueError("--aux_tasks=%s needs --representation_dir" % spec.aux_tasks)
     task_embed, rep = load_representation(spec.aux_tasks, spec.representation_dir,
                                           spec.representation_size or None,
-                                          image_size=spec.image_size)
+                                          image_size=spec.image_size,
+                                          dims=spec.representation_dims or None)
     z_min, z_max = getattr(rep, "z_min", None), getattr(rep, "z_max", None)
     if z_min is None or z_max is None:
       raise RepresentationNotReady(
           "representation %r has no z_min / z_max (per-dimension range over the dataset), which "
           "the feature-control auxiliary tasks need: run experiments/embedding_range.py on its "
-          "directory first" % spec.aux_tasks)
+          "directory first%s" % (spec.aux_tasks, " (--size=full for --representation_dims)"
+                                 if spec.representation_dims else ""))
     tasks = feature_control_tasks(env, task_embed, z_min, z_max)
     constant = [i for i in range(len(z_min)) if float(z_max[i]) - float(z_min[i]) <= 0]
     if constant:

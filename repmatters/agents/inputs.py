@@ -204,8 +204,8 @@ def make_inputs(config: Config, env, embed: Optional[EmbedFn] = None,
 
 
 def load_representation(name: str, directory: str, size: Optional[int] = None,
-                        camera: int = 0, image_size: Optional[int] = None
-                        ) -> Tuple[EmbedFn, Any]:
+                        camera: int = 0, image_size: Optional[int] = None,
+                        dims: Optional[Sequence[int]] = None) -> Tuple[EmbedFn, Any]:
   """A frozen representation as embed(obs) -> z, plus the loaded model object.
 
   `rep, params = representations.load(name, directory, size=size, image_size=image_size)` (a
@@ -213,10 +213,12 @@ def load_representation(name: str, directory: str, size: Optional[int] = None,
   projection), with `rep.encode(params, images u8[B, H, W, 3]) -> f32[B, D]`. The embedding is
   computed on camera `camera` of obs['images'] (u8[C, H, W, 3]). A checkpoint trained at another
   size than `image_size`, or than the images embed() is traced with, is a ValueError that names
-  both sizes and --image_size.
+  both sizes and --image_size. `dims` (indices into the full embedding) picks those dims in
+  place of a size's selection.
   """
   from repmatters import representations  # pylint: disable=g-import-not-at-top
-  rep, params = representations.load(name, directory, size=size, image_size=image_size)
+  rep, params = representations.load(name, directory, size=size, image_size=image_size,
+                                     dims=dims)
   expected = int(rep.image_size)
 
   def embed(obs):

@@ -13,7 +13,7 @@ $REPMATTERS_REPRESENTATIONS or entry points).
 """
 
 import dataclasses
-from typing import Optional
+from typing import Optional, Sequence
 
 from repmatters.representations import beta_vae
 from repmatters.representations import colour_segmentation
@@ -162,7 +162,8 @@ class FrozenRepresentation:
     return getattr(self.rep, name)
 
 
-def load(name: str, directory: str = "", size="full", image_size: Optional[int] = None):
+def load(name: str, directory: str = "", size="full", image_size: Optional[int] = None,
+         dims: Optional[Sequence[int]] = None):
   """(rep, params) of a frozen representation, as the agent consumes it.
 
   Trained models (VAEs, MONet, Transporter) come from the checkpoint that
@@ -170,8 +171,13 @@ def load(name: str, directory: str = "", size="full", image_size: Optional[int] 
   applied); `image_size`, when given, must be the one it was trained at (ValueError naming both
   otherwise). The untrained ones (colour segmentation, random projection) need no directory and
   are built at `image_size` (default 64).
-  `rep.z_min` / `rep.z_max` hold the embedding's dataset range when `directory` has one.
+  `dims` (indices into the full embedding, in the order wanted) picks those dims of the full
+  model instead of a size's selection; `size` must then be full.
+  `rep.z_min` / `rep.z_max` hold the embedding's dataset range when `directory` has one (for
+  `dims`: a full range, or the small / medium ranges of selections that hold every dim).
   """
+  if dims is not None:
+    return _load_dims(name, directory, size, image_size, dims)
   rep, params = _load_model(name, directory, size, image_size)
   bounds = ranges.load_range(directory, size_name(size))
   k = _prefix_dims(size)
@@ -182,6 +188,53 @@ def load(name: str, directory: str = "", size="full", image_size: Optional[int] 
     rep = dataclasses.replace(rep, selection=tuple(rep.selection[:k]), dim=k)
     bounds = bounds and (bounds[0][:k], bounds[1][:k])
   return FrozenRepresentation(rep, *(bounds or (None, None))), params
+
+
+def _load_dims(name: str, directory: str, size, image_size: Optional[int], dims):
+  dims = tuple(int(d) for d in dims)
+  if size_name(size) != "full":
+    raise ValueError("dims %s pick from the full embedding: leave the size out (got %r)"
+                     % (list(dims), size))
+  if not dims or len(set(dims)) != len(dims):
+    raise ValueError("dims must be distinct indices into the full embedding, got %s" % list(dims))
+  rep, params = _load_model(name, directory, "full", image_size)
+  if any(d < 0 or d >= rep.full_dim for d in dims):
+    raise ValueError("%s's full embedding has %d dims (0..%d): dims %s are out of range"
+                     % (rep.name, rep.full_dim, rep.full_dim - 1,
+                        [d for d in dims if d < 0 or d >= rep.full_dim]))
+  rep = rep.with_selection(dims)
+  bounds = _bounds_of_dims(rep.name, directory, dims)
+  return FrozenRepresentation(rep, *(bounds or (None, None))), params
+
+
+def _bounds_of_dims(name: str, directory: str, dims):
+  """(z_min, z_max) of full-embedding `dims`, from range_full.json or from the small / medium
+  ranges of the selections that hold them; None when some dim has no range."""
+  import numpy as np  # pylint: disable=import-outside-toplevel
+  full = ranges.load_range(directory, "full")
+  if full is not None:
+    return full[0][list(dims)], full[1][list(dims)]
+  low, high = {}, {}
+  for size in ("small", "medium"):
+    bounds = ranges.load_range(directory, size)
+    selection = _selection_of(name, directory, size) if bounds is not None else None
+    for j, d in enumerate(selection or ()):
+      low[d], high[d] = bounds[0][j], bounds[1][j]
+  if any(d not in low for d in dims):
+    return None
+  return (np.asarray([low[d] for d in dims], np.float32),
+          np.asarray([high[d] for d in dims], np.float32))
+
+
+def _selection_of(name: str, directory: str, size: str):
+  """The dims of the full embedding that `size` of the model in `directory` encodes, or None."""
+  if not is_trained(name):
+    rep = make(name, size, image_size=DEFAULT_IMAGE_SIZE)
+    if rep.selection is None and rep.dim == rep.full_dim:   # the size is the whole embedding
+      return tuple(range(rep.full_dim))
+    return rep.selection
+  from repmatters.representations import train  # pylint: disable=import-outside-toplevel
+  return train.load_meta(directory).get("selection", {}).get(size)
 
 
 def _load_model(name: str, directory: str, size, image_size: Optional[int] = None):

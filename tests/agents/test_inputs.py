@@ -115,3 +115,32 @@ def test_only_the_embedded_camera_is_rendered_for_representations():
   assert experiment.spec_cameras(experiment.Spec(inputs="monet")) == ("front_left",)
   assert experiment.spec_cameras(experiment.Spec(aux_tasks="colour_segmentation")) == (
       "front_left",)
+
+
+def test_representation_dims_reach_inputs_and_generated_tasks(tmp_path):
+  """--representation_dims picks those dims of the full embedding for inputs, and each gives a
+  min and a max task (the range from the medium selection that holds them)."""
+  spec = experiment.Spec(task="point_mass", inputs="colour_segmentation", image_size=16,
+                         representation_dims=[3, 1, 2])
+  experiment.check(spec)
+  _, env, inputs = experiment.build(spec)
+  state = env.reset(jax.random.PRNGKey(0))
+  assert inputs.observe(state.obs)["embedding"].shape == (3,)
+  ranges_dir = str(tmp_path)
+  from repmatters.representations import ranges  # pylint: disable=import-outside-toplevel
+  ranges.save_range(ranges_dir, "medium", [0.0] * 16, [1.0] * 16)
+  spec = experiment.Spec(task="point_mass", aux_tasks="colour_segmentation", image_size=16,
+                         representation_dir=ranges_dir, representation_dims=[3, 1])
+  _, _, inputs = experiment.build(spec)
+  assert len(inputs.task_names) == 2 * 2 + 1
+
+
+@pytest.mark.parametrize("fields, match", [
+    ({"inputs": "monet", "representation_dims": [1, 2], "representation_size": 2}, "pass one"),
+    ({"representation_dims": [1, 2]}, "needs a representation"),
+    ({"inputs": "monet", "representation_dims": [1, 1]}, "distinct"),
+    ({"inputs": "monet", "representation_dims": [-1]}, "distinct"),
+])
+def test_bad_representation_dims_fail_the_spec_check(fields, match):
+  with pytest.raises(ValueError, match=match):
+    experiment.check(experiment.Spec(task="point_mass", **fields))

@@ -1,4 +1,4 @@
-"""Every run of the three studies builds (env, inputs, tasks) from the committed exports.
+"""Every run of the studies builds (env, inputs, tasks) from the committed exports.
 
 A GPU visit runs the studies with `REPS_FROM=docs/representations`; a run whose flags
 train_agent cannot build fails there only after the machine has started (session 36: the
@@ -37,14 +37,14 @@ def test_every_study_run_builds_from_the_exports(tmp_path):
   root.mkdir()
   _link_exports(str(root))
   built, failures = set(), []
-  for name in ("inputs", "aux_tasks", "scheduling"):
+  for name in ("inputs", "aux_tasks", "scheduling", "small_dims"):
     sweep, runs = sweeps.resolve(name)
     assert runs
     for run in runs:
       argv = run.train_flags(0, sweep.budget, str(tmp_path / "w"), str(root))
       spec = run_sweep.launch_spec(argv, 0)
       key = (spec.task, spec.inputs, spec.aux_tasks, spec.representation_size,
-             spec.representation_dir)
+             tuple(spec.representation_dims), spec.representation_dir)
       if key in built:
         continue
       built.add(key)

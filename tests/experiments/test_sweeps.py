@@ -12,7 +12,7 @@ sweeps = load("run_sweep").sweeps
 
 def test_studies_match_the_paper():
   reg = sweeps.registry()
-  assert set(reg) == {"inputs", "aux_tasks", "scheduling", "toy"}
+  assert set(reg) == {"inputs", "aux_tasks", "scheduling", "small_dims", "toy"}
   # inputs: 3 tasks x (state, pixels + 5 representations x 3 sizes).
   assert len(reg["inputs"].runs) == 3 * (2 + 5 * 3)
   # aux_tasks: 3 tasks x (handcrafted, none + 5 representations x small / medium).
@@ -23,6 +23,24 @@ def test_studies_match_the_paper():
                   if f.startswith("--representation_size=")})
   assert sizes == [2, 4, 8, 16]  # 4, 8, 16, 32 generated tasks
   assert {r.tag["scheduler"] for r in sched.runs} == {"uniform", "sacq_improved"}
+
+
+def test_small_dims_shares_the_inputs_runs_and_names_its_dims():
+  """small_dims: the inputs sweep's lift state / Small runs, flag for flag (so run_sweep trains
+  them once), plus MONet and Transporter on their green y, z dims."""
+  reg = sweeps.registry()
+  inputs = {r.name: r.flags for r in reg["inputs"].runs}
+  runs = {r.name: r for r in reg["small_dims"].runs}
+  shared = {"lift-state", "lift-monet-small", "lift-transporter-small",
+            "lift-colour_segmentation-small"}
+  assert set(runs) == shared | {"lift-monet-small_yz", "lift-transporter-small_yz"}
+  assert all(runs[n].flags == inputs[n] for n in shared)
+  assert runs["lift-monet-small_yz"].flag("representation_dims") == "80,56"
+  assert runs["lift-transporter-small_yz"].flag("representation_dims") == "19,13"
+  assert not runs["lift-monet-small_yz"].flag("representation_size")
+  _, chosen = sweeps.resolve("small_dims:small_yz")
+  assert {r.name for r in chosen} == {"lift-state", "lift-monet-small_yz",
+                                      "lift-transporter-small_yz"}
 
 
 def test_slices():

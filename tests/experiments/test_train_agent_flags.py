@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from tests import signal_helpers
 from tests.experiments._load import ROOT
 
@@ -41,10 +43,11 @@ print("same")
 """
 
 
-def test_run_sweep_reads_the_spec_train_agent_builds():
+@pytest.mark.parametrize("size", ["--representation_size=16", "--representation_dims=80,56"])
+def test_run_sweep_reads_the_spec_train_agent_builds(size):
   # run_sweep compares a workdir's experiment.json with the spec its flags would make; it must
   # build that spec as train_agent does, defaults included.
-  argv = ["--task=push", "--inputs=monet", "--representation_dir=/r", "--representation_size=16",
+  argv = ["--task=push", "--inputs=monet", "--representation_dir=/r", size,
           "--num_envs=64", "--override=batch_size=16", "--override=eval_envs=4",
           "--env_override=impratio=2", "--cameras=front_left,back_left", "--image_size=32",
           "--episode_length=100", "--aux_tasks=none", "--scheduler=uniform", "--physics=jax"]
