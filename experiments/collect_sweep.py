@@ -136,10 +136,15 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
         dst = os.path.join(into, sweep, run, seed)
         os.makedirs(dst, exist_ok=True)
         before = _trained_steps(dst)
+        finished_before = os.path.isfile(os.path.join(dst, "DONE"))
         added = {}
         for name in CSV_FILES:
           if os.path.isfile(os.path.join(src, name)):
             added[name] = merge_csv(os.path.join(dst, name), os.path.join(src, name))[0]
+        if finished_before and not any(added.values()):
+          # A finished run the visit only skipped (the pack returns every run): no visit line.
+          out("%s/%s/%s: unchanged (finished before this visit)" % (sweep, run, seed))
+          continue
         for name in COPIED:
           if os.path.isfile(os.path.join(src, name)) and not os.path.exists(
               os.path.join(dst, name)):

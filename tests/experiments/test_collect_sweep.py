@@ -226,3 +226,9 @@ def test_a_run_copied_from_its_twin_says_so(tmp_path):
   assert ("warm start none (finished); DONE (copied from runs/x/inputs/lift-state/seed_0, the "
           "same experiment)") in lines[0], lines
   assert os.path.isfile(tmp_path / "into/aux_tasks/lift-handcrafted/seed_0/DONE")
+  # Later packs return it again, finished and unchanged: folded, it writes no visit line.
+  lines = []
+  assert collect_sweep.collect(str(visit), str(tmp_path / "into"), out=lines.append) == 0
+  assert lines == ["aux_tasks/lift-handcrafted/seed_0: unchanged (finished before this visit)"]
+  with open(tmp_path / "into/aux_tasks/lift-handcrafted/seed_0/visits.txt") as f:
+    assert len(f.read().splitlines()) == 1
