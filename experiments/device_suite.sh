@@ -30,8 +30,8 @@
 # carries them back skips the compiles (minutes on a fresh machine: session 5, H100, the lift
 # program's first two chunks after a resume took 181 s instead of about 22 s).
 # Concurrent jobs share the GPU: each gets XLA_PYTHON_CLIENT_MEM_FRACTION=$MEM_FRACTION; MPS=1
-# starts CUDA MPS for the visit (quit on exit); GPU_MONITOR_S=N samples the GPU's memory every N s
-# into $OUT/gpu_memory.txt.
+# starts CUDA MPS for the visit (quit on exit); GPU_MONITOR_S=N samples the GPU's memory and
+# utilisation every N s into $OUT/gpu_memory.txt.
 # An item "agents+reps" of $STAGES runs those stages at once (start MPS with MPS=1).
 # Run on the GPU machine after `source .device/prelude.sh` (see BUILD_NOTES.md). Writes $OUT/*.
 set -uo pipefail
@@ -58,14 +58,17 @@ if [ -f "$kernels/.unpacked" ]; then
   (cd "$kernels" && tar cf - --exclude=.unpacked .) | tar xf - -C "$WARP_CACHE_PATH" --skip-old-files \
     && echo "warp kernels built ahead of time: $(find "$kernels" -mindepth 2 -maxdepth 2 -type d | wc -l) modules in $WARP_CACHE_PATH"
 fi
-# GPU_MONITOR_S=N: the GPU's memory in use and each process's share (nvidia-smi) into
-# $OUT/gpu_memory.txt now and every N s of the visit, to see what ran out when jobs fail
-# (session 48: seven study jobs ran out of an H100's memory in their first 30 s).
+# GPU_MONITOR_S=N: the GPU's memory in use, its utilisation (the share of the last sample
+# period in which a kernel ran: whether more jobs at once could gain) and each process's memory
+# (nvidia-smi) into $OUT/gpu_memory.txt now and every N s of the visit, to see what ran out when
+# jobs fail (session 48: seven study jobs ran out of an H100's memory in their first 30 s).
 gpu_memory_used() { nvidia-smi --query-gpu=memory.used --format=csv,noheader 2>&1 | head -1; }
+gpu_use() {   # "N MiB, U %"
+  nvidia-smi --query-gpu=memory.used,utilization.gpu --format=csv,noheader 2>&1 | head -1; }
 gpu_memory_by_process() {   # "pid, N MiB" lines; nothing when no process holds GPU memory
   nvidia-smi --query-compute-apps=pid,used_memory --format=csv,noheader; }
 gpu_memory_sample() {
-  echo "$(date -u +%T) $(gpu_memory_used) | $(gpu_memory_by_process 2>&1 | tr '\n' ';')"
+  echo "$(date -u +%T) $(gpu_use) | $(gpu_memory_by_process 2>&1 | tr '\n' ';')"
 }
 monitor_pid=""
 if [ -n "${GPU_MONITOR_S:-}" ]; then

@@ -585,11 +585,12 @@ def test_pack_exports_the_agents_warm_starts_at_once(tmp_path):
 
 
 def _stand_in_nvidia_smi(tmp_path, busy_queries: int = 1000):
-  """An nvidia-smi in tmp_path/bin: 12345 MiB in use; process 4573 holds 8190 MiB for the first
+  """An nvidia-smi in tmp_path/bin: 12345 MiB in use, 87 % busy; process 4573 holds 8190 MiB for the first
   `busy_queries` per-process queries, then none."""
   count = tmp_path / "smi_queries"
   (tmp_path / "bin" / "nvidia-smi").write_text(
       '#!/bin/sh\ncase "$*" in\n'
+      '  *utilization.gpu*) echo "12345 MiB, 87 %%";;\n'
       '  *query-gpu*) echo "12345 MiB";;\n'
       '  *query-compute-apps*) n=$(cat "%s" 2>/dev/null || echo 0); echo $((n + 1)) > "%s"\n'
       '    [ "$n" -lt %d ] && echo "4573, 8190 MiB";;\n'
@@ -605,7 +606,7 @@ def test_the_gpu_memory_monitor_samples_the_visit_and_stops_with_it(tmp_path):
   assert proc.returncode == 0, proc.stdout + proc.stderr
   lines = (out / "gpu_memory.txt").read_text().splitlines()
   assert len(lines) >= 2, lines  # one at the start, more while the stand-in job runs
-  assert all(line.endswith("12345 MiB | 4573, 8190 MiB;") for line in lines), lines
+  assert all(line.endswith("12345 MiB, 87 % | 4573, 8190 MiB;") for line in lines), lines
   time.sleep(2.5)  # the monitor stopped with the suite: no sample after it
   assert len((out / "gpu_memory.txt").read_text().splitlines()) == len(lines)
 
