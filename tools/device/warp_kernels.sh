@@ -21,8 +21,19 @@ for w in mujoco-"$mujoco" mujoco_core-"$mujoco" mujoco_mjx-"$mjx"; do
 done
 python3 -m pip install -q --no-deps --no-compile --target "$site/lib" "$site"/whl/*.whl 2>&1 \
   | grep -v "^WARNING" || true
-# warp-lang: the wheel stage.sh left in $TMPDIR, else the bundle of warp_bundle.sh's parts
+# warp-lang: the wheel stage.sh left in $TMPDIR, else the bundle of warp_bundle.sh's parts.
+# stage.sh leaves the wheel only as its four raw parts in .device-w0..3 (session 52: on a new
+# checkout this script found neither, so the GPU compiled its kernels, 55 s for ccd alone):
+# those are joined back into the wheel first.
 whl=${TMPDIR:-/tmp}/$(cat .device/warp_wheel_name)
+if [ ! -f "$whl" ] && [ -f .device-w3/part3 ]; then   # (bundle parts have these names too)
+  cat .device-w0/part0 .device-w1/part1 .device-w2/part2 .device-w3/part3 > "$whl.joined"
+  if [ "$(md5sum "$whl.joined" | cut -d' ' -f1)" = "$(cat .device/warp_wheel_md5)" ]; then
+    mv "$whl.joined" "$whl"
+  else
+    rm -f "$whl.joined"
+  fi
+fi
 if [ -f "$whl" ] && [ "$(md5sum "$whl" | cut -d' ' -f1)" = "$(cat .device/warp_wheel_md5)" ]; then
   python3 -c "import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extractall(sys.argv[2])" "$whl" "$site/lib"
 elif [ -f .device/warp_bundle ]; then
