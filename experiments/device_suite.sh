@@ -57,6 +57,9 @@ if [ -f "$kernels/.unpacked" ]; then
   mkdir -p "$WARP_CACHE_PATH"
   (cd "$kernels" && tar cf - --exclude=.unpacked .) | tar xf - -C "$WARP_CACHE_PATH" --skip-old-files \
     && echo "warp kernels built ahead of time: $(find "$kernels" -mindepth 2 -maxdepth 2 -type d | wc -l) modules in $WARP_CACHE_PATH"
+elif [ -z "$(ls -A "$WARP_CACHE_PATH" 2>/dev/null)" ]; then
+  echo "no warp kernels built ahead of time and none cached: each job compiles Warp's modules" \
+       "(145-155 s a job, session 52; tools/device/warp_kernels.sh builds them on the CPU machine)"
 fi
 # GPU_MONITOR_S=N: the GPU's memory in use, its utilisation (the share of the last sample
 # period in which a kernel ran: whether more jobs at once could gain) and each process's memory

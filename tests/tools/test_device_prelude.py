@@ -117,3 +117,17 @@ def test_kernels_built_ahead_of_time_are_kept_for_the_suite(tmp_path):
   assert "warp kernels built ahead of time: 2 modules" in first.stdout
   assert (tmp_path / "kernels/1.18.0/wp_a_1111111/wp_a_1111111.sm90.cubin").read_bytes() == b"data"
   assert "built ahead of time" not in run().stdout   # once per machine
+
+
+def test_a_device_tree_without_kernels_says_the_gpu_will_build_them(tmp_path):
+  """Session 52's new checkout staged no kernels and no call said so: seven jobs compiled Warp's
+  modules on the GPU, 145-155 s each."""
+  project, _ = _bundle(tmp_path)
+  (tmp_path / "site").mkdir()
+  (tmp_path / "site" / ".staged").write_text("")
+  env = dict(os.environ, DEVICE_SITE=str(tmp_path / "site"), DEVICE_PARTS=str(tmp_path / "parts"),
+             DEVICE_KERNELS=str(tmp_path / "kernels"))
+  proc = subprocess.run(["bash", "-c", "source tools/device/prelude.sh"], cwd=project, env=env,
+                        capture_output=True, text=True, timeout=60)
+  assert proc.returncode == 0, proc.stderr
+  assert "no warp kernels built ahead of time" in proc.stdout, proc.stdout

@@ -79,7 +79,9 @@ def test_kernels_built_ahead_of_time_join_the_warp_cache_without_overwriting(tmp
   assert built.read_text() == "built on the GPU"   # a file already there stays
   assert not (runs / "cache/warp/.unpacked").exists()
   proc = _suite(tmp_path, tmp_path / "other", tmp_path / "out2", "pack", PACK_CHECKPOINTS="0")
-  assert "built ahead of time" not in proc.stdout   # none kept: the suite says nothing
+  # none kept and an empty Warp cache: the jobs will compile Warp's modules, and it says so
+  assert "warp kernels built ahead of time:" not in proc.stdout
+  assert "no warp kernels built ahead of time and none cached" in proc.stdout
 
 
 def test_a_big_compile_cache_travels_in_parts(tmp_path):

@@ -27,6 +27,9 @@ if [ -f .device/warp_kernels.tar.gz ] && [ ! -f "$_kernels/.unpacked" ]; then
   mkdir -p "$_kernels" && tar xzf .device/warp_kernels.tar.gz -C "$_kernels" \
     && touch "$_kernels/.unpacked" \
     && echo "warp kernels built ahead of time: $(find "$_kernels" -mindepth 2 -maxdepth 2 -type d | wc -l) modules"
+elif [ ! -f "$_kernels/.unpacked" ]; then
+  echo "no warp kernels built ahead of time in .device (tools/device/warp_kernels.sh): each job" \
+       "compiles Warp's modules on the GPU (145-155 s a job, session 52)"
 fi
 if [ -f .device/warp_bundle ] && [ ! -f "$_site/.warp" ]; then
   parts=$(sed -n 's/^parts=//p' .device/warp_bundle)
