@@ -17,6 +17,9 @@ def define(num_envs_help: str = "parallel envs") -> None:
   flags.DEFINE_list("representation_dims", [],
                     "indices into the representation's full embedding to use, in place of "
                     "--representation_size's selection (e.g. 80,56)")
+  flags.register_validator("representation_dims", _are_indices,
+                           "--representation_dims: give indices into the full embedding, e.g. "
+                           "80,56")
   flags.DEFINE_string("aux_tasks", "handcrafted",
                       "handcrafted | none (sparse main task only) | <representation name>")
   flags.DEFINE_enum("scheduler", "sacq_improved", ["uniform", "sacq", "sacq_improved"],
@@ -40,14 +43,10 @@ def spec_from_flags() -> experiment.Spec:
       task=f.task, inputs=f.inputs, scheduler=f.scheduler, aux_tasks=f.aux_tasks,
       num_envs=f.num_envs, seed=f.seed, representation_dir=f.representation_dir,
       representation_size=f.representation_size,
-      representation_dims=_dims(f.representation_dims), cameras=list(f.cameras),
+      representation_dims=[int(v) for v in f.representation_dims], cameras=list(f.cameras),
       image_size=f.image_size, episode_length=f.episode_length, overrides=list(f.override),
       physics=f.physics, env_overrides=list(f.env_override))
 
 
-def _dims(values) -> list:
-  try:
-    return [int(v) for v in values]
-  except ValueError:
-    raise ValueError("--representation_dims=%s: give indices into the full embedding, e.g. 80,56"
-                     % ",".join(values)) from None
+def _are_indices(values) -> bool:
+  return all(v.strip().lstrip("-").isdigit() for v in values)

@@ -27,6 +27,14 @@ def test_a_workdir_template_with_an_unknown_field_is_a_usage_error(tmp_path):
   assert not os.path.exists(tmp_path / "runs")
 
 
+def test_representation_dims_that_are_not_indices_are_a_usage_error(tmp_path):
+  proc = _train_agent(tmp_path, "--inputs=colour_segmentation", "--representation_dims=80,y",
+                      "--workdir=runs/x")
+  assert proc.returncode != 0
+  assert "--representation_dims: give indices into the full embedding, e.g. 80,56" in proc.stderr
+  assert "Traceback" not in proc.stderr and not os.path.exists(tmp_path / "runs")
+
+
 SPEC_CHECK = """
 import sys
 from absl import flags
