@@ -35,7 +35,7 @@ import run_sweep  # (experiments/: the DONE file run_sweep writes)
 
 CSV_FILES = ("episodes.csv", "chunks.csv")
 COPIED = ("experiment.json",)  # kept from the first visit
-REPLACED = ("warm_start.npz", "DONE")  # the newest visit's
+REPLACED = ("warm_start.npz", run_sweep.DONE_FILE)  # the newest visit's
 
 
 def _trained_steps(seed_dir: str) -> int:
@@ -136,7 +136,7 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
         dst = os.path.join(into, sweep, run, seed)
         os.makedirs(dst, exist_ok=True)
         before = _trained_steps(dst)
-        finished_before = os.path.isfile(os.path.join(dst, "DONE"))
+        finished_before = os.path.isfile(os.path.join(dst, run_sweep.DONE_FILE))
         added = {}
         for name in CSV_FILES:
           if os.path.isfile(os.path.join(src, name)):
@@ -159,7 +159,7 @@ def collect(returned: str, into: str, note: str = "", out=print, shown_as: str =
         if evaluated != after:
           span += " (last evaluated at %d)" % evaluated
         warm = os.path.isfile(os.path.join(src, "warm_start.npz"))
-        finished = os.path.isfile(os.path.join(src, "DONE"))
+        finished = os.path.isfile(os.path.join(src, run_sweep.DONE_FILE))
         shown = shown_as + src[len(returned):] if shown_as else src
         copied_from = (run_sweep.read_json(os.path.join(src, run_sweep.DONE_FILE), {})
                        .get("copied_from", "") if finished else "")

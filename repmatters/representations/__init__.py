@@ -198,11 +198,7 @@ def _load_dims(name: str, directory: str, size, image_size: Optional[int], dims)
   if not dims or len(set(dims)) != len(dims):
     raise ValueError("dims must be distinct indices into the full embedding, got %s" % list(dims))
   rep, params = _load_model(name, directory, "full", image_size)
-  if any(d < 0 or d >= rep.full_dim for d in dims):
-    raise ValueError("%s's full embedding has %d dims (0..%d): dims %s are out of range"
-                     % (rep.name, rep.full_dim, rep.full_dim - 1,
-                        [d for d in dims if d < 0 or d >= rep.full_dim]))
-  rep = rep.with_selection(dims)
+  rep = rep.with_selection(dims)   # (ValueError for dims past the full embedding)
   bounds = _bounds_of_dims(rep.name, directory, dims)
   return FrozenRepresentation(rep, *(bounds or (None, None))), params
 
@@ -215,10 +211,11 @@ def _bounds_of_dims(name: str, directory: str, dims):
   if full is not None:
     return full[0][list(dims)], full[1][list(dims)]
   low, high = {}, {}
-  for size in ("small", "medium"):
-    bounds = ranges.load_range(directory, size)
-    selection = _selection_of(name, directory, size) if bounds is not None else None
-    for j, d in enumerate(selection or ()):
+  saved = {size: ranges.load_range(directory, size) for size in ("small", "medium")}
+  saved = {size: bounds for size, bounds in saved.items() if bounds is not None}
+  selections = _selections_of(name, directory, tuple(saved)) if saved else {}
+  for size, bounds in saved.items():
+    for j, d in enumerate(selections.get(size) or ()):
       low[d], high[d] = bounds[0][j], bounds[1][j]
   if any(d not in low for d in dims):
     return None
@@ -226,15 +223,19 @@ def _bounds_of_dims(name: str, directory: str, dims):
           np.asarray([high[d] for d in dims], np.float32))
 
 
-def _selection_of(name: str, directory: str, size: str):
-  """The dims of the full embedding that `size` of the model in `directory` encodes, or None."""
-  if not is_trained(name):
+def _selections_of(name: str, directory: str, sizes) -> dict:
+  """{size: the dims of the full embedding that `size` of the model in `directory` encodes, or
+  None} (a trained model's checkpoint meta is read once)."""
+  if is_trained(name):
+    from repmatters.representations import train  # pylint: disable=import-outside-toplevel
+    selection = train.load_meta(directory).get("selection", {})
+    return {size: selection.get(size) for size in sizes}
+  out = {}
+  for size in sizes:
     rep = make(name, size, image_size=DEFAULT_IMAGE_SIZE)
-    if rep.selection is None and rep.dim == rep.full_dim:   # the size is the whole embedding
-      return tuple(range(rep.full_dim))
-    return rep.selection
-  from repmatters.representations import train  # pylint: disable=import-outside-toplevel
-  return train.load_meta(directory).get("selection", {}).get(size)
+    whole = rep.selection is None and rep.dim == rep.full_dim   # the size is the whole embedding
+    out[size] = tuple(range(rep.full_dim)) if whole else rep.selection
+  return out
 
 
 def _load_model(name: str, directory: str, size, image_size: Optional[int] = None):
