@@ -43,8 +43,10 @@ flags.DEFINE_bool("scheduled", False,
 flags.DEFINE_list("schedule", None, "run the main task's episodes through this fixed plan: "
                   "task names, one per segment of switch_every steps (the last one holds to the "
                   "episode's end); not with --scheduled")
-flags.DEFINE_integer("trace_envs", 0, "trace the first N main-task envs step by step (TCP, green "
-                     "and yellow cube positions, grasp, fingers, actions) into <output>_trace.csv")
+flags.DEFINE_integer("trace_envs", 0, "trace the first N envs of each evaluated task step by "
+                     "step (TCP, green and yellow cube positions, grasp, fingers, actions, the "
+                     "acting intention, every task's reward and, for generated tasks, the "
+                     "representation's embedding) into <output>_trace.csv")
 flags.DEFINE_multi_string("env_override", None, "evaluate with these sim settings (name=value, "
                           "e.g. impratio=10) set or replaced; the run's other settings stay")
 flags.DEFINE_integer("max_envs_per_call", 0, "envs per jitted evaluation call (0: 16 on the "

@@ -66,10 +66,23 @@ def call_sizes(num_envs_per_task: int, tasks: Sequence[int], max_envs: int = 0,
   return chunk_sizes(num_envs_per_task, rows, resolve_max_envs(max_envs))
 
 
-def pool(parts: Sequence[Dict[str, Any]], sizes: Sequence[int]) -> Dict[str, Any]:
+def _pooled_trace(traces: Sequence[Dict[str, Any]], rows: int) -> Dict[str, np.ndarray]:
+  """Calls' traces [T, rows n_i, ..] (task-major) -> [T, rows sum(n_i), ..], still task-major:
+  each task's traced envs in call order."""
+  out = {}
+  for k in traces[0]:
+    leaves = [np.asarray(t[k]) for t in traces]
+    split = [x.reshape((x.shape[0], rows, -1) + x.shape[2:]) for x in leaves]
+    joined = np.concatenate(split, axis=2)
+    out[k] = joined.reshape((joined.shape[0], -1) + joined.shape[3:])
+  return out
+
+
+def pool(parts: Sequence[Dict[str, Any]], sizes: Sequence[int], rows: int = 1) -> Dict[str, Any]:
   """Results of several calls (numpy leaves) -> the results of one call over all their envs:
-  per-task means weighted by each call's envs, the per-env 'intentions' [.., E, H] and the
-  traces [T, n, ..] concatenated in call order, 'frames' of the first call."""
+  per-task means weighted by each call's envs, the per-env 'intentions' [.., E, H] concatenated
+  in call order, the traces [T, rows n, ..] per task (`rows` evaluated rows, task-major),
+  'frames' of the first call."""
   if len(parts) == 1:
     return dict(parts[0])
   total = float(sum(sizes))
@@ -82,8 +95,7 @@ def pool(parts: Sequence[Dict[str, Any]], sizes: Sequence[int]) -> Dict[str, Any
     out["intentions"] = np.concatenate([np.asarray(p["intentions"]) for p in parts], axis=-2)
   traces = [p["trace"] for p in parts if p.get("trace") is not None]
   if traces:
-    out["trace"] = {k: np.concatenate([np.asarray(t[k]) for t in traces], axis=1)
-                    for k in traces[0]}
+    out["trace"] = _pooled_trace(traces, rows)
   return out
 
 
@@ -118,4 +130,4 @@ def evaluate_in_chunks(evaluate: Callable[..., Dict[str, Any]], policy_params: A
     if len(sizes) > 1:  # progress: on a CPU each call takes a minute or more
       logging.info("evaluation call %d of %d done in %.0f s (%d of %d envs per task)", i + 1,
                    len(sizes), time.time() - started, done, num_envs_per_task)
-  return pool(parts, sizes)
+  return pool(parts, sizes, rows)

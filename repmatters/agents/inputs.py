@@ -72,14 +72,20 @@ class AgentInputs:
     `batch_size` of them at once."""
     return map_worlds(self.observe, batch_size if self.observe_encodes else 0)
 
+  def embed_worlds(self, batch_size: int) -> Optional[Callable[[Observation], jax.Array]]:
+    """The generated tasks' embedding over [W] worlds' observations -> f32[W, D], at most
+    `batch_size` worlds' frames at once; None for tasks not made from a representation."""
+    if self.tasks.embed is None or self.tasks.from_embedding is None:
+      return None
+    return map_worlds(self.tasks.embed, batch_size)
+
   def task_rewards_worlds(self, batch_size: int) -> Callable[[Any], jax.Array]:
     """task_rewards over [W] stepped worlds -> f32[W, K]; tasks on a representation embed at
     most `batch_size` worlds' frames at once."""
-    tasks = self.tasks
-    if tasks.embed is None or tasks.from_embedding is None:
-      return jax.vmap(tasks.rewards)
-    embed = map_worlds(tasks.embed, batch_size)
-    return lambda state: jax.vmap(tasks.from_embedding)(embed(state.obs), state)
+    embed = self.embed_worlds(batch_size)
+    if embed is None:
+      return jax.vmap(self.tasks.rewards)
+    return lambda state: jax.vmap(self.tasks.from_embedding)(embed(state.obs), state)
 
   def network_obs(self, obs: Observation, batch_dims: int = 0) -> Observation:
     """What the networks read of stored observations with `batch_dims` leading axes."""

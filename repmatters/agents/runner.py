@@ -524,7 +524,7 @@ def run_evaluation(workdir: str, num_envs: int = 64, all_tasks: bool = True, see
   os.makedirs(os.path.dirname(os.path.abspath(output)), exist_ok=True)
   if trace_envs:
     out["trace"] = os.path.splitext(output)[0] + "_trace.csv"
-    write_trace(results["trace"], out["trace"])
+    write_trace(results["trace"], out["trace"], trainer.task_names)
   with open(output, "w") as f:
     json.dump(out, f, indent=2, sort_keys=True)
   out["json"] = output
@@ -536,19 +536,37 @@ TRACE_COLUMNS = ("tcp_z", "green_z", "grasp", "finger_ticks", "tcp_x", "tcp_y", 
                  "green_y", "yellow_x", "yellow_y", "yellow_z")
 
 
-def write_trace(trace: Dict[str, np.ndarray], path: str) -> None:
-  """evaluate's 'trace' (leaves [T, n] or [T, n, A]) -> CSV, one row per (step, env)."""
+def write_trace(trace: Dict[str, np.ndarray], path: str,
+                task_names: Optional[Sequence[str]] = None) -> None:
+  """evaluate's 'trace' (leaves [T, n], [T, n, A], [T, n, K], [T, n, D]) -> CSV, one row per
+  (step, env): the scalars, the actions, then (where traced) the acting intention, each task's
+  reward (`reward_<task name>`) and the representation's embedding (`z_<i>`)."""
   steps, n = np.asarray(trace["tcp_z"]).shape
-  scalars = [k for k in TRACE_COLUMNS if k in trace]
+  blocks = [([k], np.asarray(trace[k])[..., None]) for k in TRACE_COLUMNS if k in trace]
   actions = np.asarray(trace["action"])
-  header = ["step", "env"] + list(scalars) + ["action_%d" % i for i in range(actions.shape[-1])]
+  blocks.append((["action_%d" % i for i in range(actions.shape[-1])], actions))
+  if "intention" in trace:
+    blocks.append((["intention"], np.asarray(trace["intention"])[..., None]))
+  if "rewards" in trace:
+    rewards = np.asarray(trace["rewards"])
+    names = [str(i) for i in range(rewards.shape[-1])] if task_names is None else task_names
+    if len(names) != rewards.shape[-1]:
+      raise ValueError("%d task names for %d traced rewards" % (len(names), rewards.shape[-1]))
+    blocks.append((["reward_%s" % name for name in names], rewards))
+  if "z" in trace:
+    z = np.asarray(trace["z"])
+    blocks.append((["z_%d" % i for i in range(z.shape[-1])], z))
+  header = ["step", "env"] + [label for labels, _ in blocks for label in labels]
+  values = np.concatenate([x.astype(np.float64) for _, x in blocks], axis=-1)  # [T, n, C]
+  integral = {0, 1} | ({header.index("intention")} if "intention" in trace else set())
   os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
   with open(path, "w") as f:
     f.write(",".join(header) + "\n")
     for t in range(steps):
       for e in range(n):
-        row = [t, e] + [float(trace[k][t, e]) for k in scalars] + list(actions[t, e])
-        f.write(",".join("%d" % v if i < 2 else "%.5g" % v for i, v in enumerate(row)) + "\n")
+        row = [t, e] + list(values[t, e])
+        f.write(",".join("%d" % v if i in integral else "%.5g" % v
+                         for i, v in enumerate(row)) + "\n")
 
 
 def _gif_view(spec: experiment.Spec, gif_path: Optional[str], cameras: Sequence[str],

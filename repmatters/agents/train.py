@@ -141,6 +141,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   encode_batch = config.encode_batch_size if mesh is None or mesh.size == 1 else 0
   observe = inputs.observe_worlds(encode_batch)  # [W] obs -> [W] stored obs
   task_rewards = inputs.task_rewards_worlds(encode_batch)  # [W] states -> [W, K]
+  embed_worlds = inputs.embed_worlds(encode_batch)  # [W] obs -> [W, D]; None without one
   env_reset = jax.vmap(env.reset)
   env_step_fn = jax.vmap(env.step)
   sequence_steps = config.sequence_length + 1
@@ -354,8 +355,10 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     saturating reward's threshold shows a final reward near 1 with a low 'success');
     with record_frames, 'frames' [E, C, H, W, 3] of the first env of the first listed task;
     with trace_envs = n > 0 (envs with privileged state, the Sawyer cell), 'trace' of the first
-    n envs at every step: 'tcp_z', 'green_z' [T, n] (m), 'grasp', 'finger_ticks' [T, n] and
-    'action' [T, n, A].
+    n envs of each listed task (task-major: L listed tasks -> L n columns) at every step:
+    'tcp_z', 'green_z' [T, L n] (m), 'grasp', 'finger_ticks' [T, L n], 'action' [T, L n, A],
+    'intention' [T, L n] (the task whose policy acted), 'rewards' [T, L n, K] and, for tasks
+    generated from a representation, its embedding 'z' [T, L n, D] (before the rewards' clip).
     """
     scheduled = q_table is not None
     if unscheduled_too and not scheduled:
@@ -369,6 +372,11 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
     follows_table = jnp.arange(total) < (num_envs_per_task if unscheduled_too else total)  # [E]
     if trace_envs and not hasattr(env, "privileged"):
       raise ValueError("trace_envs needs an env with privileged state (the Sawyer cell)")
+    if not 0 <= trace_envs <= num_envs_per_task:
+      raise ValueError("trace_envs=%d must lie in [0, num_envs_per_task=%d]"
+                       % (trace_envs, num_envs_per_task))
+    traced = (jnp.arange(num_listed)[:, None] * num_envs_per_task
+              + jnp.arange(trace_envs)[None, :]).reshape(-1)  # [L n] env indices
     if scheduled and tuple(tasks or ()) != (inputs.main_task,):
       raise ValueError("a scheduled evaluation lists the main task alone, got tasks=%r" % (tasks,))
     history = jnp.full((total, scheduler.num_segments), -1, jnp.int32)  # [E, H]
@@ -396,7 +404,13 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
         action = action + _select_head(std, intention) * noise
       action = jnp.clip(action, -1.0, 1.0)
       stepped = env_step_fn(env_state, action)
-      rewards = jnp.nan_to_num(task_rewards(stepped).astype(jnp.float32))
+      z = None
+      if trace_envs and embed_worlds is not None:  # the rewards from the traced embedding
+        z = embed_worlds(stepped.obs)  # [E, D]
+        rewards = jax.vmap(inputs.tasks.from_embedding)(z, stepped)
+      else:
+        rewards = task_rewards(stepped)
+      rewards = jnp.nan_to_num(rewards.astype(jnp.float32))  # [E, K]
       s = jnp.nan_to_num(stepped.info["success"].astype(jnp.float32))
       done = (stepped.done > 0.5) | jnp.isnan(stepped.done)
       returns = returns + alive[:, None] * rewards
@@ -410,7 +424,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
         frame = (env_state.obs if "images" in env_state.obs else agent_obs)["images"][0]
       trace = None
       if trace_envs:
-        first = jax.tree.map(lambda x: x[:trace_envs], stepped)
+        first = jax.tree.map(lambda x: x[traced], stepped)
         facts = jax.vmap(env.privileged)(first)
         trace = {"tcp_z": facts["tcp"][:, 2], "green_z": facts["cube_pos"][:, 0, 2],
                  "grasp": facts["grasp"], "finger_ticks": facts["finger_ticks"],
@@ -418,7 +432,10 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
                  "green_x": facts["cube_pos"][:, 0, 0], "green_y": facts["cube_pos"][:, 0, 1],
                  "yellow_x": facts["cube_pos"][:, 1, 0], "yellow_y": facts["cube_pos"][:, 1, 1],
                  "yellow_z": facts["cube_pos"][:, 1, 2],
-                 "action": action[:trace_envs]}
+                 "action": action[traced], "intention": intention[traced],
+                 "rewards": rewards[traced]}
+        if z is not None:
+          trace["z"] = z[traced]
       return (stepped, alive, returns, success, success_any, tail, final_reward, intention,
               history), (frame, success, trace)
 

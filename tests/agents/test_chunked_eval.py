@@ -24,9 +24,10 @@ def _fake_evaluate(calls):
            "returns": np.repeat(per_env.mean(1)[:, None], 3, 1),               # [T, K]
            "success_by_step": np.repeat(per_env.mean(1)[:, None], 5, 1),       # [T, L]
            "intentions": np.arange(num_envs_per_task * 2).reshape(-1, 2) + 100 * len(calls)}
-    if trace_envs:
-      out["trace"] = {"tcp_z": np.ones((5, trace_envs)) * len(calls),
-                      "action": np.zeros((5, trace_envs, 4))}
+    if trace_envs:  # task-major columns: row r's traced envs hold 10 r + the call's number
+      row_of = np.repeat(np.arange(rows), trace_envs)
+      out["trace"] = {"tcp_z": np.ones((5, rows * trace_envs)) * (10 * row_of + len(calls)),
+                      "action": np.zeros((5, rows * trace_envs, 4))}
     if record_frames:
       out["frames"] = np.zeros((5, 1, 2, 2, 3), np.uint8)
     return out
@@ -84,6 +85,20 @@ def test_chunks_pool_as_one_batch():
   np.testing.assert_array_equal(out["trace"]["tcp_z"][0], [1] * 16 + [2] * 2)
   assert out["trace"]["action"].shape == (5, 18, 4)
   assert out["frames"].shape == (5, 1, 2, 2, 3)
+
+
+def test_traces_pool_per_task():
+  """Each listed task's traced envs stay together, in call order (evaluate's task-major
+  columns), however the envs split into calls."""
+  calls = []
+  out = chunked_eval.evaluate_in_chunks(_fake_evaluate(calls), None, None,
+                                        jax.random.PRNGKey(3), 21, tasks=(0, 2), max_envs=16,
+                                        trace_envs=18)
+  assert [c["n"] for c in calls] == [8, 8, 5]
+  assert [c["trace_envs"] for c in calls] == [8, 8, 2]
+  per_task = [1] * 8 + [2] * 8 + [3] * 2
+  np.testing.assert_array_equal(out["trace"]["tcp_z"][0], per_task + [10 + c for c in per_task])
+  assert out["trace"]["action"].shape == (5, 36, 4)
 
 
 def test_unscheduled_rows_count_toward_the_limit():

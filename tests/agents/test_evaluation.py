@@ -166,9 +166,54 @@ def test_trace_follows_the_first_envs_step_by_step(tmp_path):
   path = str(tmp_path / "trace.csv")
   runner.write_trace(trace, path)
   rows = open(path).read().splitlines()
+  np.testing.assert_array_equal(trace["intention"], 2)
+  assert trace["rewards"].shape == (12, 2, 3) and "z" not in trace   # no representation's tasks
+  runner.write_trace(trace, path, ("near", "right", "reach"))
+  rows = open(path).read().splitlines()
   assert rows[0] == ("step,env,tcp_z,green_z,grasp,finger_ticks,tcp_x,tcp_y,green_x,green_y,"
-                     "yellow_x,yellow_y,yellow_z,action_0,action_1")
+                     "yellow_x,yellow_y,yellow_z,action_0,action_1,intention,reward_near,"
+                     "reward_right,reward_reach")
   assert len(rows) == 1 + 12 * 2 and rows[3].startswith("1,0,2,")
+  assert rows[3].split(",")[15] == "2"
+  with pytest.raises(ValueError, match="2 task names for 3"):
+    runner.write_trace(trace, path, ("near", "right"))
+
+
+def test_trace_follows_each_listed_task_and_the_generated_tasks_embedding(tmp_path):
+  """With several tasks listed the trace holds the first n envs of each (task-major), and for
+  tasks made from an embedding the embedding itself, from which its rewards follow."""
+  from repmatters.agents.inputs import feature_control_tasks, make_inputs
+  env = PrivilegedPointMass(episode_length=6)
+  tasks = feature_control_tasks(env, lambda obs: obs["features"][:2],  # z = the point's (x, y)
+                                z_min=[-0.5, -1.0], z_max=[0.5, 1.0])
+  trainer = train_lib.make_train(TINY, env, make_inputs(TINY, env, tasks=tasks))
+  assert trainer.task_names == ("reach", "z0_max", "z0_min", "z1_max", "z1_min")
+  state = trainer.init(jax.random.PRNGKey(0))
+  out = jax.device_get(trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                                        jax.random.PRNGKey(1), num_envs_per_task=3,
+                                        tasks=(0, 1, 4), trace_envs=3))
+  trace = out["trace"]
+  assert trace["tcp_z"].shape == (6, 9) and trace["z"].shape == (6, 9, 2)
+  np.testing.assert_array_equal(trace["intention"], np.repeat([[0, 1, 4]], 3, axis=1)[[0] * 6])
+  z = trace["z"]
+  np.testing.assert_allclose(z[..., 0], trace["green_z"])   # x, as the privileged cube height
+  np.testing.assert_allclose(z[..., 1], trace["tcp_y"])
+  z0 = np.clip(z[..., 0], -0.5, 0.5)
+  np.testing.assert_allclose(trace["rewards"][..., 1], z0 + 0.5, atol=1e-6)   # z0_max
+  np.testing.assert_allclose(trace["rewards"][..., 4], (1.0 - z[..., 1]) / 2.0, atol=1e-6)
+  # Every env traced: its rewards summed over the episode, averaged per listed task, are the
+  # evaluation's returns.
+  per_row = trace["rewards"].sum(0).reshape(3, 3, 5).mean(1)   # [listed, K]
+  np.testing.assert_allclose(per_row, out["returns"], rtol=1e-5)
+  with pytest.raises(ValueError, match="trace_envs=4 must lie in"):
+    trainer.evaluate(state.learner.policy_params, state.learner.normalizer,
+                     jax.random.PRNGKey(1), num_envs_per_task=3, tasks=(0,), trace_envs=4)
+  path = str(tmp_path / "trace.csv")
+  runner.write_trace(trace, path, trainer.task_names)
+  rows = open(path).read().splitlines()
+  assert rows[0].endswith(",intention,reward_reach,reward_z0_max,reward_z0_min,reward_z1_max,"
+                          "reward_z1_min,z_0,z_1")
+  assert len(rows) == 1 + 6 * 9
 
 
 def test_trace_needs_privileged_state():
