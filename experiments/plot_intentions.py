@@ -10,8 +10,8 @@ value), the green cube's height above its resting height (mean, max, and the fra
 above 3 cm, where `lift_green` starts to pay), how far it moved on the floor from where it
 started, how often the gripper holds it, and the TCP's distance to it: `<out>.json`, and a line
 per intention on the terminal. `<out>.png` draws, per intention, the median over its envs of
-each embedding dimension and of the green cube's height, and the fraction of its envs whose
-embedding is all 0, against the step.
+each embedding dimension and of the green cube's height, and (where any is) the fraction of
+its envs whose embedding is all 0, against the step.
 """
 
 import csv
@@ -89,7 +89,7 @@ def plot(t, task_names, z, empty, height, path):
   median = lambda x: np.median(x, 1)
   panels = [("z_%d (median)" % d, z[..., d], median) for d in range(z.shape[-1])]
   panels.append(("green cube above rest (m, median)", height, median))
-  if z.shape[-1]:
+  if empty.any():
     panels.append(("envs whose embedding is all 0 (an empty colour mask)", empty.astype(float),
                    lambda x: x.mean(1)))
   fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
