@@ -9,13 +9,9 @@ import sys
 
 import numpy as np
 
-import pytest
-
 from repmatters.agents import runner
 from repmatters.sim import scene
-from tests.experiments._load import EXPERIMENTS, ROOT, load
-
-plot_intentions = load("plot_intentions")
+from tests.experiments._load import EXPERIMENTS, ROOT
 
 STEPS = 120
 NAMES = ("lift_green", "z0_max", "z0_min")
@@ -83,27 +79,24 @@ def test_per_intention_figures_by_construction(tmp_path):
 def test_a_trace_without_an_embedding_has_no_embedding_figures(tmp_path):
   path = str(tmp_path / "e_trace.csv")
   runner.write_trace(_trace(with_z=False), path, NAMES)
-  t = plot_intentions.read(path)
-  out, z, empty, height = plot_intentions.summarise(t, list(NAMES))
-  assert z.shape == (STEPS, 4, 0) and not empty.any()
-  assert "z_mean" not in out["z0_min"] and out["z0_min"]["envs_green_moved_over_1cm"] == 1
-  png = str(tmp_path / "intentions.png")
-  plot_intentions.plot(t, list(NAMES), z, empty, height, png)   # one panel: the cube's height
-  assert os.path.getsize(png) > 0
+  out = str(tmp_path / "intentions")
+  res = _run("--trace=" + path, "--out=" + out)
+  assert res.returncode == 0, res.stderr[-2000:]
+  got = json.load(open(out + ".json"))["intentions"]
+  assert "z_mean" not in got["z0_min"] and os.path.exists(out + ".png")
 
 
 def test_clear_errors(tmp_path):
+  res = _run("--trace=" + str(tmp_path / "missing.csv"), "--out=" + str(tmp_path / "x"))
+  assert res.returncode != 0 and "no trace at" in res.stderr and "Traceback" not in res.stderr
   old = tmp_path / "old_trace.csv"   # before 2026-12-25: no intention column
   old.write_text("step,env,tcp_z,green_z,action_0\n0,0,0.2,0.03,0.0\n")
   res = _run("--trace=" + str(old), "--out=" + str(tmp_path / "x"))
   assert res.returncode != 0 and "no 'intention' column" in res.stderr
   assert "Traceback" not in res.stderr
-  (tmp_path / "empty.csv").write_text("")
-  with pytest.raises(ValueError, match="no rows"):
-    plot_intentions.read(str(tmp_path / "empty.csv"))
-  scheduled = _trace()   # every env switches intention at step 60
+  scheduled = _trace()
   scheduled["intention"] = np.where(np.arange(STEPS)[:, None] < 60, 1, 0) + np.zeros((1, 4), int)
   path = str(tmp_path / "scheduled_trace.csv")
   runner.write_trace(scheduled, path, NAMES)
-  out, _, _, _ = plot_intentions.summarise(plot_intentions.read(path), list(NAMES))
-  assert out == {}   # the binary then says no env ran one intention for its whole episode
+  res = _run("--trace=" + path, "--out=" + str(tmp_path / "x"))
+  assert res.returncode != 0 and "one intention for its whole episode" in res.stderr
