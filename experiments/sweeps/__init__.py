@@ -8,7 +8,8 @@ that key, as the paper draws it in every panel.
 
 Studies: `inputs` (Figure 4 and the appendix's input figure), `aux_tasks` (Figure 5),
 `scheduling` (the scheduling figures), `small_dims` (which two dims make a Small input; not
-the paper's) and `toy` (point_mass smoke test of the runner).
+the paper's), `aux_undefined` (colour segmentation's tasks without pay for a colour out of view;
+not the paper's) and `toy` (point_mass smoke test of the runner).
 """
 
 import dataclasses
@@ -175,10 +176,10 @@ def make_run(name: str, tags: Dict[str, Optional[str]], representation: str = ""
 def registry(extra_representations: Sequence[str] = ()) -> Dict[str, Sweep]:
   """The studies; `extra_representations` (registered with repmatters.representations.register)
   join the paper's in the inputs and auxiliary-task studies, each as its own condition."""
-  from . import aux_tasks, inputs, scheduling, small_dims, toy  # pylint: disable=import-outside-toplevel
+  from . import aux_tasks, aux_undefined, inputs, scheduling, small_dims, toy  # pylint: disable=import-outside-toplevel
   reps = REPRESENTATIONS + tuple(_check_extra(extra_representations))
   sweeps = [inputs.make(representations=reps), aux_tasks.make(representations=reps),
-            scheduling.make(), small_dims.make(), toy.make()]
+            scheduling.make(), small_dims.make(), aux_undefined.make(), toy.make()]
   return {s.name: s for s in sweeps}
 
 

@@ -25,6 +25,10 @@ class Spec:
   inputs: str = "state"  # state | pixels | <representation name>
   scheduler: str = "sacq_improved"
   aux_tasks: str = "handcrafted"  # handcrafted | <representation name>
+  # What a generated task pays on a frame where its dimension has no value (colour segmentation:
+  # the colour is out of view): 'paper' the appendix formula on the value as read (an empty
+  # mask's 0), 'no_reward' nothing.
+  aux_undefined: str = "paper"
   num_envs: int = 256
   seed: int = 0
   representation_dir: str = ""
@@ -123,6 +127,7 @@ def spec_cameras(spec: Spec) -> Tuple[str, ...]:
 
 
 PHYSICS = ("auto", "jax", "warp")
+AUX_UNDEFINED = ("paper", "no_reward")
 
 
 def physics_impl(spec: Spec) -> str:
@@ -144,6 +149,12 @@ def check(spec: Spec) -> None:
     _representation_name("inputs", spec.inputs, "state, pixels")
   if spec.aux_tasks not in ("handcrafted", "none"):
     _representation_name("aux_tasks", spec.aux_tasks, "handcrafted, none")
+  if spec.aux_undefined not in AUX_UNDEFINED:
+    raise ValueError("--aux_undefined=%r: choose one of %s"
+                     % (spec.aux_undefined, ", ".join(AUX_UNDEFINED)))
+  if spec.aux_undefined != "paper" and spec.aux_tasks in ("handcrafted", "none"):
+    raise ValueError("--aux_undefined=%s is about generated tasks: it needs --aux_tasks=<a "
+                     "representation>, not %r" % (spec.aux_undefined, spec.aux_tasks))
   for name, low in (("num_envs", 1), ("image_size", 1), ("episode_length", 0),
                     ("representation_size", 0)):
     if getattr(spec, name) < low:
@@ -247,11 +258,19 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
           "the feature-control auxiliary tasks need: run experiments/embedding_range.py on its "
           "directory first%s" % (spec.aux_tasks, " (--size=full for --representation_dims)"
                                  if spec.representation_dims else ""))
-    tasks = feature_control_tasks(env, task_embed, z_min, z_max)
+    defined = None
+    if spec.aux_undefined == "no_reward":
+      defined = rep.obs_defined
+      if defined is None:
+        raise ValueError("--aux_undefined=no_reward: representation %r gives every dimension a "
+                         "value on every frame, so there is nothing to pay 0 for (it applies "
+                         "to colour_segmentation)" % spec.aux_tasks)
+    tasks = feature_control_tasks(env, task_embed, z_min, z_max, defined=defined)
     constant = [i for i in range(len(z_min)) if float(z_max[i]) - float(z_min[i]) <= 0]
     if constant:
       print("representation %r: dims %s never vary on the dataset and give no task"
             % (spec.aux_tasks, constant))
-    print("auxiliary tasks from %r: %d generated + the main task"
-          % (spec.aux_tasks, len(tasks.names) - 1))
+    print("auxiliary tasks from %r: %d generated + the main task%s"
+          % (spec.aux_tasks, len(tasks.names) - 1,
+             "; no reward where a dimension has no value" if defined is not None else ""))
   return config, env, make_inputs(config, env, embed=embed, tasks=tasks)

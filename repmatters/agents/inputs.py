@@ -25,6 +25,7 @@ from repmatters.agents.config import Config
 
 Observation = Dict[str, jax.Array]
 EmbedFn = Callable[[Observation], jax.Array]  # one env observation -> f32[D]
+DefinedFn = Callable[[Observation], jax.Array]  # one env observation -> bool[D]
 
 
 class RepresentationNotReady(RuntimeError):
@@ -124,11 +125,14 @@ def sparse_main_task(env) -> TaskSet:
 
 
 def feature_control_tasks(env, embed: EmbedFn, z_min: Sequence[float], z_max: Sequence[float],
-                          prefix: str = "z") -> TaskSet:
+                          prefix: str = "z", defined: Optional[DefinedFn] = None) -> TaskSet:
   """The main task plus, per embedding dimension i, 'max' and 'min' tasks (paper appendix).
 
   r_i_max = 1 - (max_i - z_i) / range_i and r_i_min = 1 - (z_i - min_i) / range_i with z clipped
-  to [min_i, max_i]; dimensions with zero range are dropped.
+  to [min_i, max_i]; dimensions with zero range are dropped. `defined` (obs -> bool[D]), when
+  given, makes both tasks of dimension i pay 0 on a frame where it is False (colour
+  segmentation's statistics of a colour not in view: the appendix formula alone pays a min task
+  in full for hiding its colour, since an empty mask reads 0).
   """
   z_min = jnp.asarray(z_min, jnp.float32)
   z_max = jnp.asarray(z_max, jnp.float32)
@@ -145,6 +149,9 @@ def feature_control_tasks(env, embed: EmbedFn, z_min: Sequence[float], z_max: Se
     span = hi - lo
     r_max = 1.0 - (hi - z) / span
     r_min = 1.0 - (z - lo) / span
+    if defined is not None:
+      seen = defined(state.obs)[keep_idx]  # bool[D kept]
+      r_max, r_min = jnp.where(seen, r_max, 0.0), jnp.where(seen, r_min, 0.0)
     aux = jnp.stack([r_max, r_min], axis=-1).reshape(-1)
     return jnp.concatenate([state.rewards[main_index][None].astype(jnp.float32), aux])
 
@@ -220,14 +227,16 @@ def load_representation(name: str, directory: str, size: Optional[int] = None,
   computed on camera `camera` of obs['images'] (u8[C, H, W, 3]). A checkpoint trained at another
   size than `image_size`, or than the images embed() is traced with, is a ValueError that names
   both sizes and --image_size. `dims` (indices into the full embedding) picks those dims in
-  place of a size's selection.
+  place of a size's selection. The returned model's `obs_defined` is obs -> bool[D] (whether
+  each dim has a value on the frame embed() reads) for a model that marks undefined values
+  (`marks_undefined`), else None.
   """
   from repmatters import representations  # pylint: disable=g-import-not-at-top
   rep, params = representations.load(name, directory, size=size, image_size=image_size,
                                      dims=dims)
   expected = int(rep.image_size)
 
-  def embed(obs):
+  def image_of(obs):
     if "images" not in obs:
       raise ValueError("representation %r needs an env with cameras (obs['images'])" % name)
     image = obs["images"][camera]
@@ -237,6 +246,13 @@ def load_representation(name: str, directory: str, size: Optional[int] = None,
           "--image_size=%d (or use a representation trained at the env's size)"
           % (name, " in %s" % directory if directory else "", expected,
              "x".join(str(d) for d in image.shape[:2]), expected))
-    return rep.encode(params, image[None])[0]
+    return image[None]  # u8[1, H, W, 3]
 
+  def embed(obs):
+    return rep.encode(params, image_of(obs))[0]
+
+  def obs_defined(obs):
+    return rep.defined(params, image_of(obs))[0]
+
+  rep.obs_defined = obs_defined if rep.marks_undefined else None
   return embed, rep

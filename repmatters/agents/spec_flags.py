@@ -22,6 +22,10 @@ def define(num_envs_help: str = "parallel envs") -> None:
                            "80,56")
   flags.DEFINE_string("aux_tasks", "handcrafted",
                       "handcrafted | none (sparse main task only) | <representation name>")
+  flags.DEFINE_enum("aux_undefined", "paper", list(experiment.AUX_UNDEFINED),
+                    "generated tasks on a frame where their dimension has no value (colour "
+                    "segmentation: the colour out of view): paper = the appendix formula on the "
+                    "value read (0 for an empty mask), no_reward = pay nothing")
   flags.DEFINE_enum("scheduler", "sacq_improved", ["uniform", "sacq", "sacq_improved"],
                     "intention scheduler")
   flags.DEFINE_integer("num_envs", 256, num_envs_help)
@@ -41,6 +45,7 @@ def spec_from_flags() -> experiment.Spec:
   f = flags.FLAGS
   return experiment.Spec(
       task=f.task, inputs=f.inputs, scheduler=f.scheduler, aux_tasks=f.aux_tasks,
+      aux_undefined=f.aux_undefined,
       num_envs=f.num_envs, seed=f.seed, representation_dir=f.representation_dir,
       representation_size=f.representation_size,
       representation_dims=[int(v) for v in f.representation_dims], cameras=list(f.cameras),

@@ -101,6 +101,11 @@ def make(size: str = "full", image_size: int = 128,
     stats = mask_statistics(colour_masks(images, ranges))
     return stats.reshape(stats.shape[0], -1)  # [B, 4R]
 
+  def defined_fn(params, images):  # a colour's four statistics are defined where it is seen
+    del params
+    seen = jnp.any(colour_masks(images, ranges), axis=(-2, -1))  # [B, R]
+    return jnp.repeat(seen, len(STATS), axis=-1)  # [B, 4R]
+
   def outputs_fn(params, batch, rng):
     del params, rng
     images = interface.batch_images(batch)
@@ -124,4 +129,4 @@ def make(size: str = "full", image_size: int = 128,
       trainable=False, paired=False, image_size=image_size, config=config,
       init_fn=lambda rng, images: {}, encode_fn=encode_fn, loss_fn=interface.untrainable_loss,
       outputs_fn=outputs_fn, optimizer_fn=optax.identity,
-      dim_names=dim_names, selection=selection)
+      dim_names=dim_names, selection=selection, defined_fn=defined_fn)

@@ -112,6 +112,9 @@ class Representation:
     needs_selection: True when `encode` needs a selection (small / medium of a
       disentangled model); set it with `with_selection`.
     dim_names: a name per full embedding dimension.
+    defined_fn: (params, u8[B, H, W, 3]) -> bool[B, full_dim], False where a dimension has no
+      value on a frame (colour segmentation: its colour's mask is empty, and the statistic reads
+      0); None for models whose every dimension is defined on every frame.
   """
   name: str
   size: str
@@ -129,6 +132,7 @@ class Representation:
   dim_names: Tuple[str, ...]
   selection: Optional[Tuple[int, ...]] = None
   needs_selection: bool = False
+  defined_fn: Optional[Callable[[Params, jax.Array], jax.Array]] = None
 
   def __post_init__(self):
     object.__setattr__(self, "_init_jit", jax.jit(self.init_fn))
@@ -140,6 +144,7 @@ class Representation:
                          jax.jit(lambda p, x: self.encode_fn(p, x)[:, idx]))
     else:
       object.__setattr__(self, "_encode_jit", self._encode_full_jit)
+    object.__setattr__(self, "_defined_jit", jax.jit(self._defined))
 
   def init(self, rng: jax.Array, sample_images: jax.Array) -> Params:
     """Parameters for images like `sample_images` (u8[B, H, W, 3]) (jitted)."""
@@ -157,6 +162,24 @@ class Representation:
   def encode_full(self, params: Params, images: jax.Array) -> jax.Array:
     """u8[B, H, W, 3] -> f32[B, full_dim] (jitted)."""
     return self._encode_full_jit(params, images)
+
+  def _defined(self, params: Params, images: jax.Array) -> jax.Array:
+    if self.defined_fn is None:
+      return jnp.ones((images.shape[0], self.dim), bool)
+    full = self.defined_fn(params, images)  # [B, full_dim]
+    if self.selection is None:
+      return full
+    return full[:, jnp.asarray(self.selection, jnp.int32)]
+
+  def defined(self, params: Params, images: jax.Array) -> jax.Array:
+    """u8[B, H, W, 3] -> bool[B, dim]: whether each `encode` dimension has a value on each frame
+    (all True for a model without `defined_fn`) (jitted)."""
+    return self._defined_jit(params, images)
+
+  @property
+  def marks_undefined(self) -> bool:
+    """Whether some dimension can lack a value on a frame (the model has a `defined_fn`)."""
+    return self.defined_fn is not None
 
   def loss(self, params: Params, batch: Batch, rng: jax.Array) -> Tuple[jax.Array, Metrics]:
     return self.loss_fn(params, batch, rng)

@@ -144,3 +144,62 @@ def test_representation_dims_reach_inputs_and_generated_tasks(tmp_path):
 def test_bad_representation_dims_fail_the_spec_check(fields, match):
   with pytest.raises(ValueError, match=match):
     experiment.check(experiment.Spec(task="point_mass", **fields))
+
+
+def test_feature_control_pays_nothing_where_a_dimension_is_undefined():
+  env = PointMass(episode_length=8)
+  z_of_state = lambda obs: obs["features"][:2]
+  defined = lambda obs: obs["features"][2:4] > 0  # pretend features 2-3 say what is in view
+  tasks = feature_control_tasks(env, z_of_state, z_min=[0.0, 0.0], z_max=[1.0, 1.0],
+                                defined=defined)
+  state = env.reset(jax.random.PRNGKey(0)).replace(rewards=jnp.array([0.0, 0.0, 1.0]))
+  state = state.replace(obs={"features": jnp.array([0.25, 0.0, 1.0, 0.0])})
+  # z0 defined: max 0.25, min 0.75; z1 undefined (its 0 would pay its min task in full): 0, 0.
+  np.testing.assert_allclose(np.asarray(tasks.rewards(state)), [1.0, 0.25, 0.75, 0.0, 0.0])
+
+
+def _colour_tasks(tmp_path, **fields):
+  from repmatters.representations import ranges  # pylint: disable=import-outside-toplevel
+  ranges.save_range(str(tmp_path), "small", [0.0, 0.0], [1.0, 1.0])
+  spec = experiment.Spec(task="point_mass", aux_tasks="colour_segmentation", image_size=16,
+                         representation_dir=str(tmp_path), representation_size=2, **fields)
+  experiment.check(spec)
+  return experiment.build(spec)
+
+
+def test_aux_undefined_no_reward_zeroes_colour_tasks_with_the_colour_out_of_view(tmp_path):
+  """Point mass images draw its target green: with the target in view both specs pay the same;
+  on a frame without green, 'paper' pays the min tasks in full (z = 0) and 'no_reward' nothing."""
+  _, env, paper = _colour_tasks(tmp_path)
+  _, _, no_reward = _colour_tasks(tmp_path, aux_undefined="no_reward")
+  state = env.reset(jax.random.PRNGKey(0))
+  seen = np.asarray(paper.task_rewards(state))
+  assert np.all(seen[1:] > 0) and np.all(seen[1:] < 1)  # the target's blob mid-image
+  np.testing.assert_allclose(np.asarray(no_reward.task_rewards(state)), seen)
+  blank = state.replace(obs=dict(state.obs, images=jnp.zeros_like(state.obs["images"])))
+  np.testing.assert_allclose(np.asarray(paper.task_rewards(blank))[1:], [0.0, 1.0, 0.0, 1.0])
+  np.testing.assert_allclose(np.asarray(no_reward.task_rewards(blank))[1:], 0.0)
+  both = jax.vmap(no_reward.tasks.from_embedding)(
+      no_reward.embed_worlds(0)(jax.tree.map(lambda x: x[None], blank.obs)),
+      jax.tree.map(lambda x: x[None], blank))
+  np.testing.assert_allclose(np.asarray(both)[0, 1:], 0.0)  # the split path as the trainer's
+
+
+@pytest.mark.parametrize("fields, match", [
+    ({"aux_undefined": "zero"}, "choose one of paper, no_reward"),
+    ({"aux_undefined": "no_reward"}, "needs --aux_tasks"),
+    ({"aux_undefined": "no_reward", "aux_tasks": "none"}, "needs --aux_tasks"),
+])
+def test_bad_aux_undefined_fails_the_spec_check(fields, match):
+  with pytest.raises(ValueError, match=match):
+    experiment.check(experiment.Spec(task="point_mass", **fields))
+
+
+def test_aux_undefined_no_reward_refuses_a_model_that_marks_nothing(tmp_path):
+  from repmatters.representations import ranges  # pylint: disable=import-outside-toplevel
+  ranges.save_range(str(tmp_path), "small", [-1.0, -1.0], [1.0, 1.0])
+  spec = experiment.Spec(task="point_mass", aux_tasks="random_projection", image_size=16,
+                         representation_dir=str(tmp_path), representation_size=2,
+                         aux_undefined="no_reward")
+  with pytest.raises(ValueError, match="nothing to pay 0 for"):
+    experiment.build(spec)

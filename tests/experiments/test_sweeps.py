@@ -12,7 +12,7 @@ sweeps = load("run_sweep").sweeps
 
 def test_studies_match_the_paper():
   reg = sweeps.registry()
-  assert set(reg) == {"inputs", "aux_tasks", "scheduling", "small_dims", "toy"}
+  assert set(reg) == {"inputs", "aux_tasks", "scheduling", "small_dims", "aux_undefined", "toy"}
   # inputs: 3 tasks x (state, pixels + 5 representations x 3 sizes).
   assert len(reg["inputs"].runs) == 3 * (2 + 5 * 3)
   # aux_tasks: 3 tasks x (handcrafted, none + 5 representations x small / medium).
@@ -146,3 +146,16 @@ def test_generated_tasks_need_their_embedding_range(tmp_path):
   (tmp_path / "colour_segmentation").mkdir()
   (tmp_path / "colour_segmentation" / "range_small.json").write_text("{}")
   assert sweeps.check_run(run, str(tmp_path), check_files=True) == []
+
+
+def test_aux_undefined_adds_one_run_beside_the_aux_tasks_sweeps_own():
+  """Its baselines and the literal-formula run carry the aux_tasks sweep's flags (so a queue of
+  both trains them once); only the no_reward run is new."""
+  reg = sweeps.registry()
+  own = {r.flags for r in reg["aux_tasks"].runs}
+  runs = reg["aux_undefined"].runs
+  assert [r.tag["condition"] for r in runs] == [
+      "handcrafted", "none", "colour_segmentation", "colour_segmentation_no_reward"]
+  assert all(r.flags in own for r in runs[:3]) and runs[3].flags not in own
+  assert runs[3].flag("aux_undefined") == "no_reward"
+  assert runs[3].flag("aux_tasks") == "colour_segmentation"

@@ -83,3 +83,21 @@ def test_synthetic_squares_are_found():
       if len(xs):
         np.testing.assert_allclose(z[i, k, 0], np.unique(xs).mean() / 32, atol=1e-6)
         np.testing.assert_allclose(z[i, k, 1], np.unique(ys).mean() / 32, atol=1e-6)
+
+
+def test_a_colour_out_of_view_marks_its_statistics_undefined():
+  """defined(): a colour's four statistics have a value only where its mask is not empty (an
+  empty mask reads 0, the bottom of a mean's range); models without defined_fn: all True."""
+  img = jnp.asarray(np.stack([image({(1, 6): GREEN, (5, 2): YELLOW}), image({(7, 7): BLUE})]))
+  full = representations.make("colour_segmentation", "full", image_size=8)
+  assert full.marks_undefined
+  seen = np.asarray(full.defined({}, img))
+  assert seen.shape == (2, 16) and seen.dtype == bool
+  np.testing.assert_array_equal(seen.reshape(2, 4, 4), np.repeat(
+      np.array([[1, 1, 0, 0], [0, 0, 1, 0]], bool)[:, :, None], 4, axis=-1))
+  small = representations.make("colour_segmentation", "small", image_size=8)
+  np.testing.assert_array_equal(np.asarray(small.defined({}, img)), [[True, True], [False, False]])
+  projection = representations.make("random_projection", "small", image_size=8)
+  params = projection.init(jnp.zeros(2, jnp.uint32), img)
+  assert not projection.marks_undefined
+  np.testing.assert_array_equal(np.asarray(projection.defined(params, img)), True)
