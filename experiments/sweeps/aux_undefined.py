@@ -9,7 +9,9 @@ and the two baselines, which are the aux_tasks sweep's own runs (the same train_
 `run_sweep` copies them from there when they are done, and trains them once either way).
 """
 
-from . import SIZE_DIMS, Layout, Sweep, make_run
+import dataclasses
+
+from . import Layout, Sweep
 from . import aux_tasks
 
 REPRESENTATION = "colour_segmentation"
@@ -20,12 +22,13 @@ def make(task="lift", size="small", budget=aux_tasks.BUDGET) -> Sweep:
   base = aux_tasks.make(tasks=(task,), representations=(REPRESENTATION,), sizes=(size,),
                         budget=budget)
   runs = list(base.runs)
-  runs.append(make_run("%s-%s-%s-%s" % (task, REPRESENTATION, size, NO_REWARD),
-                       {"task": task, "condition": "%s_%s" % (REPRESENTATION, NO_REWARD),
-                        "size": size},
-                       representation=REPRESENTATION, size=size, task=task, inputs="state",
-                       aux_tasks=REPRESENTATION, representation_size=SIZE_DIMS[size],
-                       scheduler="sacq_improved", aux_undefined=NO_REWARD))
+  literal = next(r for r in runs if r.tag["condition"] == REPRESENTATION)
+  # The literal-formula run's flags plus one: the only difference between the two.
+  tags = dict(literal.tag, condition="%s_%s" % (REPRESENTATION, NO_REWARD))
+  runs.append(dataclasses.replace(
+      literal, name="%s-%s" % (literal.name, NO_REWARD),
+      flags=literal.flags + ("--aux_undefined=%s" % NO_REWARD,),
+      tags=tuple(sorted(tags.items()))))
   layout = Layout(cols="task", col_values=(task,),
                   title="Colour segmentation tasks: the paper's formula against no reward out "
                         "of view")
