@@ -258,19 +258,19 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
           "the feature-control auxiliary tasks need: run experiments/embedding_range.py on its "
           "directory first%s" % (spec.aux_tasks, " (--size=full for --representation_dims)"
                                  if spec.representation_dims else ""))
-    defined = None
-    if spec.aux_undefined == "no_reward":
-      defined = rep.obs_defined
-      if defined is None:
+    no_reward = spec.aux_undefined == "no_reward"
+    if no_reward:
+      task_embed = rep.obs_encode_defined  # obs -> (z, defined), one pass over the frame
+      if task_embed is None:
         raise ValueError("--aux_undefined=no_reward: representation %r gives every dimension a "
                          "value on every frame, so there is nothing to pay 0 for (it applies "
                          "to colour_segmentation)" % spec.aux_tasks)
-    tasks = feature_control_tasks(env, task_embed, z_min, z_max, defined=defined)
+    tasks = feature_control_tasks(env, task_embed, z_min, z_max)
     constant = [i for i in range(len(z_min)) if float(z_max[i]) - float(z_min[i]) <= 0]
     if constant:
       print("representation %r: dims %s never vary on the dataset and give no task"
             % (spec.aux_tasks, constant))
     print("auxiliary tasks from %r: %d generated + the main task%s"
           % (spec.aux_tasks, len(tasks.names) - 1,
-             "; no reward where a dimension has no value" if defined is not None else ""))
+             "; no reward where a dimension has no value" if no_reward else ""))
   return config, env, make_inputs(config, env, embed=embed, tasks=tasks)

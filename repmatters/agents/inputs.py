@@ -25,7 +25,8 @@ from repmatters.agents.config import Config
 
 Observation = Dict[str, jax.Array]
 EmbedFn = Callable[[Observation], jax.Array]  # one env observation -> f32[D]
-DefinedFn = Callable[[Observation], jax.Array]  # one env observation -> bool[D]
+# The tasks' reading of one env observation: (z f32[D], defined bool[D] or None).
+Reading = Tuple[jax.Array, Optional[jax.Array]]
 
 
 class RepresentationNotReady(RuntimeError):
@@ -36,12 +37,14 @@ class RepresentationNotReady(RuntimeError):
 class TaskSet:
   """K named tasks; `rewards(state)` gives their rewards for one stepped env state. Tasks on a
   frozen representation also give the split `rewards(state) = from_embedding(embed(state.obs),
-  state)`, so a trainer can embed many worlds' frames in bounded batches (`map_worlds`)."""
+  state)`, so a trainer can embed many worlds' frames in bounded batches (`map_worlds`). The
+  reading `embed` gives is (z f32[D], defined bool[D]) for tasks that pay 0 where a dimension
+  has no value, (z, None) otherwise: all of a frame's encoder work happens inside the batch."""
   names: Tuple[str, ...]
   main_task: int  # index into names
   rewards: Callable[[Any], jax.Array]  # one stepped env State -> f32[K]
-  embed: Optional[EmbedFn] = None  # one env observation -> f32[D]
-  from_embedding: Optional[Callable[[jax.Array, Any], jax.Array]] = None  # (f32[D], State) -> f32[K]
+  embed: Optional[Callable[[Observation], Reading]] = None  # one env observation -> Reading
+  from_embedding: Optional[Callable[[Reading, Any], jax.Array]] = None  # (Reading, State) -> f32[K]
 
 
 def map_worlds(fn: Callable, batch_size: int) -> Callable:
@@ -74,8 +77,9 @@ class AgentInputs:
     return map_worlds(self.observe, batch_size if self.observe_encodes else 0)
 
   def embed_worlds(self, batch_size: int) -> Optional[Callable[[Observation], jax.Array]]:
-    """The generated tasks' embedding over [W] worlds' observations -> f32[W, D], at most
-    `batch_size` worlds' frames at once; None for tasks not made from a representation."""
+    """The generated tasks' reading over [W] worlds' observations -> (f32[W, D], bool[W, D] or
+    None), at most `batch_size` worlds' frames at once; None for tasks not made from a
+    representation."""
     if self.tasks.embed is None or self.tasks.from_embedding is None:
       return None
     return map_worlds(self.tasks.embed, batch_size)
@@ -124,15 +128,17 @@ def sparse_main_task(env) -> TaskSet:
                  rewards=lambda state: state.rewards[main_index][None].astype(jnp.float32))
 
 
-def feature_control_tasks(env, embed: EmbedFn, z_min: Sequence[float], z_max: Sequence[float],
-                          prefix: str = "z", defined: Optional[DefinedFn] = None) -> TaskSet:
+def feature_control_tasks(env, embed: Callable[[Observation], Any], z_min: Sequence[float],
+                          z_max: Sequence[float], prefix: str = "z") -> TaskSet:
   """The main task plus, per embedding dimension i, 'max' and 'min' tasks (paper appendix).
 
   r_i_max = 1 - (max_i - z_i) / range_i and r_i_min = 1 - (z_i - min_i) / range_i with z clipped
-  to [min_i, max_i]; dimensions with zero range are dropped. `defined` (obs -> bool[D]), when
-  given, makes both tasks of dimension i pay 0 on a frame where it is False (colour
-  segmentation's statistics of a colour not in view: the appendix formula alone pays a min task
-  in full for hiding its colour, since an empty mask reads 0).
+  to [min_i, max_i]; dimensions with zero range are dropped. `embed` is obs -> f32[D], or obs ->
+  (f32[D], bool[D]) for a representation that marks where a dimension has no value
+  (`rep.obs_encode_defined`, one call on the frame): both tasks of dimension i then pay 0 on a
+  frame where it is False (colour segmentation's statistics of a colour not in view: the
+  appendix formula alone pays a min task in full for hiding its colour, since an empty mask
+  reads 0).
   """
   z_min = jnp.asarray(z_min, jnp.float32)
   z_max = jnp.asarray(z_max, jnp.float32)
@@ -144,20 +150,25 @@ def feature_control_tasks(env, embed: EmbedFn, z_min: Sequence[float], z_max: Se
     names += ["%s%d_max" % (prefix, i), "%s%d_min" % (prefix, i)]
   main_index = tuple(env.task_names).index(env.main_task)
 
-  def from_embedding(z, state):  # z: f32[D] of state.obs
+  def read(obs) -> Reading:
+    out = embed(obs)
+    return tuple(out) if isinstance(out, (tuple, list)) else (out, None)
+
+  def from_embedding(reading, state):  # reading: (f32[D], bool[D] or None) of state.obs
+    z, defined = reading
     z = jnp.clip(z[keep_idx], lo, hi)
     span = hi - lo
     r_max = 1.0 - (hi - z) / span
     r_min = 1.0 - (z - lo) / span
     if defined is not None:
-      seen = defined(state.obs)[keep_idx]  # bool[D kept]
+      seen = defined[keep_idx]  # bool[D kept]
       r_max, r_min = jnp.where(seen, r_max, 0.0), jnp.where(seen, r_min, 0.0)
     aux = jnp.stack([r_max, r_min], axis=-1).reshape(-1)
     return jnp.concatenate([state.rewards[main_index][None].astype(jnp.float32), aux])
 
   return TaskSet(names=tuple(names), main_task=0,
-                 rewards=lambda state: from_embedding(embed(state.obs), state),
-                 embed=embed, from_embedding=from_embedding)
+                 rewards=lambda state: from_embedding(read(state.obs), state),
+                 embed=read, from_embedding=from_embedding)
 
 
 def make_observe(config: Config, embed: Optional[EmbedFn] = None,
@@ -227,9 +238,9 @@ def load_representation(name: str, directory: str, size: Optional[int] = None,
   computed on camera `camera` of obs['images'] (u8[C, H, W, 3]). A checkpoint trained at another
   size than `image_size`, or than the images embed() is traced with, is a ValueError that names
   both sizes and --image_size. `dims` (indices into the full embedding) picks those dims in
-  place of a size's selection. The returned model's `obs_defined` is obs -> bool[D] (whether
-  each dim has a value on the frame embed() reads) for a model that marks undefined values
-  (`marks_undefined`), else None.
+  place of a size's selection. The returned model's `obs_encode_defined` is obs -> (f32[D],
+  bool[D]) (the embedding and whether each dim has a value on the frame, in one jitted program)
+  for a model that marks undefined values (`marks_undefined`), else None.
   """
   from repmatters import representations  # pylint: disable=g-import-not-at-top
   rep, params = representations.load(name, directory, size=size, image_size=image_size,
@@ -251,8 +262,9 @@ def load_representation(name: str, directory: str, size: Optional[int] = None,
   def embed(obs):
     return rep.encode(params, image_of(obs))[0]
 
-  def obs_defined(obs):
-    return rep.defined(params, image_of(obs))[0]
+  def obs_encode_defined(obs):
+    z, defined = rep.encode_defined(params, image_of(obs))
+    return z[0], defined[0]
 
-  rep.obs_defined = obs_defined if rep.marks_undefined else None
+  rep.obs_encode_defined = obs_encode_defined if rep.marks_undefined else None
   return embed, rep

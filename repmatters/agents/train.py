@@ -141,7 +141,7 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
   encode_batch = config.encode_batch_size if mesh is None or mesh.size == 1 else 0
   observe = inputs.observe_worlds(encode_batch)  # [W] obs -> [W] stored obs
   task_rewards = inputs.task_rewards_worlds(encode_batch)  # [W] states -> [W, K]
-  embed_worlds = inputs.embed_worlds(encode_batch)  # [W] obs -> [W, D]; None without one
+  embed_worlds = inputs.embed_worlds(encode_batch)  # [W] obs -> ([W, D], [W, D] | None); or None
   env_reset = jax.vmap(env.reset)
   env_step_fn = jax.vmap(env.step)
   sequence_steps = config.sequence_length + 1
@@ -406,8 +406,9 @@ def make_train(config: Config, env, inputs: Optional[AgentInputs] = None,
       stepped = env_step_fn(env_state, action)
       z = None
       if trace_envs and embed_worlds is not None:  # the rewards from the traced embedding
-        z = embed_worlds(stepped.obs)  # [E, D]
-        rewards = jax.vmap(inputs.tasks.from_embedding)(z, stepped)
+        reading = embed_worlds(stepped.obs)  # ([E, D], [E, D] | None)
+        rewards = jax.vmap(inputs.tasks.from_embedding)(reading, stepped)
+        z = reading[0]
       else:
         rewards = task_rewards(stepped)
       rewards = jnp.nan_to_num(rewards.astype(jnp.float32))  # [E, K]

@@ -152,13 +152,14 @@ def _prefix_dims(size):
 class FrozenRepresentation:
   """A loaded representation: delegates to the model, plus the dataset range of its embedding
   (`z_min`, `z_max`: f32[dim], None until `experiments/embedding_range.py` has written them);
-  `obs_defined`, set by `agents.inputs.load_representation`: obs -> bool[dim], or None."""
+  `obs_encode_defined`, set by `agents.inputs.load_representation`: obs -> (f32[dim],
+  bool[dim]), or None."""
 
   def __init__(self, rep: Representation, z_min=None, z_max=None):
     self.rep = rep
     self.z_min = z_min
     self.z_max = z_max
-    self.obs_defined = None
+    self.obs_encode_defined = None
 
   def __getattr__(self, name):
     return getattr(self.rep, name)

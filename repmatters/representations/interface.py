@@ -145,6 +145,7 @@ class Representation:
     else:
       object.__setattr__(self, "_encode_jit", self._encode_full_jit)
     object.__setattr__(self, "_defined_jit", jax.jit(self._defined))
+    object.__setattr__(self, "_encode_defined_jit", jax.jit(self._encode_defined))
 
   def init(self, rng: jax.Array, sample_images: jax.Array) -> Params:
     """Parameters for images like `sample_images` (u8[B, H, W, 3]) (jitted)."""
@@ -171,10 +172,21 @@ class Representation:
       return full
     return full[:, jnp.asarray(self.selection, jnp.int32)]
 
+  def _encode_defined(self, params: Params, images: jax.Array):
+    return self._encode_jit(params, images), self._defined(params, images)
+
   def defined(self, params: Params, images: jax.Array) -> jax.Array:
     """u8[B, H, W, 3] -> bool[B, dim]: whether each `encode` dimension has a value on each frame
     (all True for a model without `defined_fn`) (jitted)."""
     return self._defined_jit(params, images)
+
+  def encode_defined(self, params: Params, images: jax.Array) -> Tuple[jax.Array, jax.Array]:
+    """u8[B, H, W, 3] -> (f32[B, dim], bool[B, dim]): `encode` and `defined` in one jitted
+    program. (Whether work the two share is done once is XLA's call: for colour segmentation
+    on CPU the program's flops are the sum of the two, as fusion recomputes the cheap masks.)"""
+    if self.needs_selection and self.selection is None:
+      self.encode(params, images)  # its error
+    return self._encode_defined_jit(params, images)
 
   @property
   def marks_undefined(self) -> bool:

@@ -148,10 +148,9 @@ def test_bad_representation_dims_fail_the_spec_check(fields, match):
 
 def test_feature_control_pays_nothing_where_a_dimension_is_undefined():
   env = PointMass(episode_length=8)
-  z_of_state = lambda obs: obs["features"][:2]
-  defined = lambda obs: obs["features"][2:4] > 0  # pretend features 2-3 say what is in view
-  tasks = feature_control_tasks(env, z_of_state, z_min=[0.0, 0.0], z_max=[1.0, 1.0],
-                                defined=defined)
+  # pretend features 2-3 say what is in view
+  read = lambda obs: (obs["features"][:2], obs["features"][2:4] > 0)
+  tasks = feature_control_tasks(env, read, z_min=[0.0, 0.0], z_max=[1.0, 1.0])
   state = env.reset(jax.random.PRNGKey(0)).replace(rewards=jnp.array([0.0, 0.0, 1.0]))
   state = state.replace(obs={"features": jnp.array([0.25, 0.0, 1.0, 0.0])})
   # z0 defined: max 0.25, min 0.75; z1 undefined (its 0 would pay its min task in full): 0, 0.
@@ -183,6 +182,24 @@ def test_aux_undefined_no_reward_zeroes_colour_tasks_with_the_colour_out_of_view
       no_reward.embed_worlds(0)(jax.tree.map(lambda x: x[None], blank.obs)),
       jax.tree.map(lambda x: x[None], blank))
   np.testing.assert_allclose(np.asarray(both)[0, 1:], 0.0)  # the split path as the trainer's
+
+
+def test_no_reward_reads_defined_inside_the_bounded_encode_batch(tmp_path):
+  """The trainer's split path: the reading (z, defined) of 3 worlds taken 1 at a time (lax.map)
+  is the vmapped one, and the rewards from it match task_rewards world by world."""
+  _, env, no_reward = _colour_tasks(tmp_path, aux_undefined="no_reward")
+  state = env.reset(jax.random.PRNGKey(0))
+  blank = state.replace(obs=dict(state.obs, images=jnp.zeros_like(state.obs["images"])))
+  worlds = jax.tree.map(lambda *x: jnp.stack(x), state, blank, state)  # [3, ...]
+  z, defined = no_reward.embed_worlds(1)(worlds.obs)  # bounded: one world's frame at a time
+  z_all, defined_all = no_reward.embed_worlds(0)(worlds.obs)
+  np.testing.assert_allclose(np.asarray(z), np.asarray(z_all))
+  np.testing.assert_array_equal(np.asarray(defined), [[True, True], [False, False], [True, True]])
+  np.testing.assert_array_equal(np.asarray(defined), np.asarray(defined_all))
+  split = no_reward.task_rewards_worlds(1)(worlds)  # [3, K]
+  one_by_one = np.stack([np.asarray(no_reward.task_rewards(s)) for s in (state, blank, state)])
+  np.testing.assert_allclose(np.asarray(split), one_by_one, rtol=1e-6)
+  np.testing.assert_allclose(np.asarray(split)[1, 1:], 0.0)
 
 
 @pytest.mark.parametrize("fields, match", [

@@ -4,6 +4,7 @@ import colorsys
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from repmatters import representations
 from repmatters.representations import colour_segmentation as cs
@@ -101,3 +102,12 @@ def test_a_colour_out_of_view_marks_its_statistics_undefined():
   params = projection.init(jnp.zeros(2, jnp.uint32), img)
   assert not projection.marks_undefined
   np.testing.assert_array_equal(np.asarray(projection.defined(params, img)), True)
+
+
+@pytest.mark.parametrize("size", ["full", "small"])
+def test_encode_defined_is_encode_and_defined_in_one_call(size):
+  img = jnp.asarray(np.stack([image({(1, 6): GREEN, (5, 2): YELLOW}), image({(7, 7): BLUE})]))
+  rep = representations.make("colour_segmentation", size, image_size=8)
+  z, defined = rep.encode_defined({}, img)
+  np.testing.assert_array_equal(np.asarray(z), np.asarray(rep.encode({}, img)))
+  np.testing.assert_array_equal(np.asarray(defined), np.asarray(rep.defined({}, img)))
