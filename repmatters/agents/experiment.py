@@ -260,7 +260,7 @@ def build(spec: Spec, with_cameras: Optional[bool] = None) -> Tuple[Config, Any,
                                  if spec.representation_dims else ""))
     no_reward = spec.aux_undefined == "no_reward"
     if no_reward:
-      task_embed = rep.obs_encode_defined  # obs -> (z, defined), one pass over the frame
+      task_embed = rep.obs_encode_defined  # obs -> (z, defined), one call on the frame
       if task_embed is None:
         raise ValueError("--aux_undefined=no_reward: representation %r gives every dimension a "
                          "value on every frame, so there is nothing to pay 0 for (it applies "

@@ -76,7 +76,7 @@ class AgentInputs:
     `batch_size` of them at once."""
     return map_worlds(self.observe, batch_size if self.observe_encodes else 0)
 
-  def embed_worlds(self, batch_size: int) -> Optional[Callable[[Observation], jax.Array]]:
+  def embed_worlds(self, batch_size: int) -> Optional[Callable[[Observation], Reading]]:
     """The generated tasks' reading over [W] worlds' observations -> (f32[W, D], bool[W, D] or
     None), at most `batch_size` worlds' frames at once; None for tasks not made from a
     representation."""
@@ -152,7 +152,12 @@ def feature_control_tasks(env, embed: Callable[[Observation], Any], z_min: Seque
 
   def read(obs) -> Reading:
     out = embed(obs)
-    return tuple(out) if isinstance(out, (tuple, list)) else (out, None)
+    if not isinstance(out, (tuple, list)):
+      return out, None
+    if len(out) != 2:
+      raise ValueError("feature_control_tasks: embed(obs) gives f32[D] or (f32[D], bool[D]), "
+                       "got a sequence of %d" % len(out))
+    return tuple(out)
 
   def from_embedding(reading, state):  # reading: (f32[D], bool[D] or None) of state.obs
     z, defined = reading

@@ -157,6 +157,13 @@ def test_feature_control_pays_nothing_where_a_dimension_is_undefined():
   np.testing.assert_allclose(np.asarray(tasks.rewards(state)), [1.0, 0.25, 0.75, 0.0, 0.0])
 
 
+
+def test_feature_control_refuses_an_embed_that_gives_neither_z_nor_z_and_defined():
+  env = PointMass(episode_length=8)
+  tasks = feature_control_tasks(env, lambda obs: (obs["features"][:2],) * 3, [0.0, 0.0], [1.0, 1.0])
+  with pytest.raises(ValueError, match="got a sequence of 3"):
+    tasks.rewards(env.reset(jax.random.PRNGKey(0)))
+
 def _colour_tasks(tmp_path, **fields):
   from repmatters.representations import ranges  # pylint: disable=import-outside-toplevel
   ranges.save_range(str(tmp_path), "small", [0.0, 0.0], [1.0, 1.0])
