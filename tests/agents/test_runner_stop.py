@@ -132,13 +132,14 @@ def test_ctrl_c_saves_the_chunk_under_way_and_stops(tmp_path, monkeypatch):
 
   monkeypatch.setattr(runner.train_lib, "make_train", make_train_that_is_interrupted)
   workdir = str(tmp_path / "run")
+  before = signal.getsignal(signal.SIGINT)  # (SIG_IGN where pytest started in the background)
   out = runner.run_training(SPEC, workdir, 3 * PER_CHUNK, checkpoint_every_s=1e9,
                             eval_every_chunks=1, progress=False)
   assert out["stopped_by"] == "SIGINT"
   assert out["chunks_run"] == 1 and out["env_steps"] == PER_CHUNK
   assert _steps(workdir) == [PER_CHUNK]
   assert _chunk_rows(workdir)[0]["eval/success"] == ""
-  assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+  assert signal.getsignal(signal.SIGINT) is before  # the handler is given back
   monkeypatch.undo()
   again = runner.run_training(SPEC, workdir, 2 * PER_CHUNK, progress=False)
   assert again["env_steps"] == 2 * PER_CHUNK and "stopped_by" not in again

@@ -319,13 +319,14 @@ def test_ctrl_c_launches_no_further_job_and_keeps_the_interrupted_one(tmp_path):
     return subprocess.CompletedProcess(argv, 130, stdout=json.dumps(summary), stderr="")
 
   lines = []
+  before = signal.getsignal(signal.SIGINT)  # (SIG_IGN where pytest started in the background)
   result = run_sweep.run_sweep("toy", 1, str(tmp_path), launcher=launcher, out=lines.append)
   assert len(calls) == 1 and result["stopped_by"] == "SIGINT"
   assert len(result["incomplete"]) == 1 and not result["failed"] and not result["done"]
   assert "interrupted, checkpoint saved, at 256 env steps (resumes next time)" in lines[2]
   assert "stopped by SIGINT" in lines[-1]
   assert not os.path.exists(os.path.join(str(tmp_path), "toy", run_sweep.FAILED_FILE))
-  assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+  assert signal.getsignal(signal.SIGINT) is before  # the handler is given back
 
 
 def test_a_job_the_passed_on_sigterm_killed_while_exiting_resumes(tmp_path):
