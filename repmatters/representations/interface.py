@@ -151,13 +151,16 @@ class Representation:
     """Parameters for images like `sample_images` (u8[B, H, W, 3]) (jitted)."""
     return self._init_jit(rbg_key(rng), sample_images)
 
-  def encode(self, params: Params, images: jax.Array) -> jax.Array:
-    """u8[B, H, W, 3] -> f32[B, dim] (jitted)."""
+  def _require_selection(self):
     if self.needs_selection and self.selection is None:
       raise ValueError(
           f"{self.name}/{self.size} uses a subset of the full embedding: call "
           "rep.with_selection(dims) (train.load_representation does it) or "
           "use encode_full")
+
+  def encode(self, params: Params, images: jax.Array) -> jax.Array:
+    """u8[B, H, W, 3] -> f32[B, dim] (jitted)."""
+    self._require_selection()
     return self._encode_jit(params, images)
 
   def encode_full(self, params: Params, images: jax.Array) -> jax.Array:
@@ -184,8 +187,7 @@ class Representation:
     """u8[B, H, W, 3] -> (f32[B, dim], bool[B, dim]): `encode` and `defined` in one jitted
     program. (Whether work the two share is done once is XLA's call: for colour segmentation
     on CPU the program's flops are the sum of the two, as fusion recomputes the cheap masks.)"""
-    if self.needs_selection and self.selection is None:
-      self.encode(params, images)  # its error
+    self._require_selection()
     return self._encode_defined_jit(params, images)
 
   @property
